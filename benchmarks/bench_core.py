@@ -1,0 +1,65 @@
+"""Core benchmark (issue 2): MIMO feedback over 10,000 frequencies against
+python-control's FRD feedback, and a 12-section digital filter's response
+against scipy.signal.freqz_sos.  Results must agree to 1e-10."""
+
+import warnings
+
+import control
+import numpy as np
+import scipy.signal as ss
+from _timing import median_time, report
+
+from workbench import Filter, FrequencyResponse
+
+warnings.filterwarnings("ignore", category=FutureWarning)
+
+
+def feedback_case():
+    np.random.seed(3)
+    f = np.geomspace(0.1, 100.0, 10_000)
+    plant = FrequencyResponse.from_control(control.rss(20, 5, 3), f)
+    ctrl = FrequencyResponse.from_control(control.rss(6, 3, 5), f)
+    p_frd, c_frd = plant.to_control(), ctrl.to_control()
+
+    def ours():
+        return plant.feedback(ctrl)
+
+    def peer():
+        return control.feedback(p_frd, c_frd)
+
+    a = ours().data
+    b = np.moveaxis(np.asarray(peer().frdata), -1, 0)
+    err = np.max(np.abs(a - b)) / np.max(np.abs(b))
+    t_ours, t_peer = median_time(ours), median_time(peer, repeat=3)
+    report("5x3 plant with 3x5 controller, feedback at 10,000 frequencies", t_ours, t_peer,
+           "control.feedback(FRD)", "target >= 10x")
+    print(f"  max relative difference {err:.1e} (must be <= 1e-10)")
+    return err
+
+
+def filter_case():
+    rng = np.random.default_rng(5)
+    r = rng.uniform(0.5, 0.97, 24)
+    th = rng.uniform(0.05, 3.0, 24)
+    z = np.concatenate([r[:12] * np.exp(1j * th[:12]), r[:12] * np.exp(-1j * th[:12])])
+    p = np.concatenate([r[12:] * np.exp(1j * th[12:]), r[12:] * np.exp(-1j * th[12:])])
+    filt = Filter.from_zpk(z, p, 1.0, "z", 0.02)
+    sos = filt.to_sos()
+    f = np.linspace(0.001, 24.99, 10_000)
+
+    def ours():
+        return filt.response(f)
+
+    def peer():
+        return ss.freqz_sos(sos, worN=f, fs=50.0)[1]
+
+    err = np.max(np.abs(ours() - peer()) / np.abs(peer()))
+    report(f"{len(filt)}-section digital filter at 10,000 frequencies", median_time(ours), median_time(peer),
+           "scipy.signal.freqz_sos", "target >= 1x")
+    print(f"  max relative difference {err:.1e} (must be <= 1e-10)")
+    return err
+
+
+if __name__ == "__main__":
+    errs = [feedback_case(), filter_case()]
+    raise SystemExit(0 if max(errs) <= 1e-10 else 1)

@@ -1,0 +1,84 @@
+"""The command line: exit codes, one-line errors, atomic outputs."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from workbench import Filter, __version__
+from workbench.cli.main import main
+from workbench.filter_json import write_filter
+from workbench.resources import model_path
+
+TABLE1 = model_path("filters/seed000_table1.toml")
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "workbench.cli.main", *map(str, args)],
+                          capture_output=True, text=True)
+
+
+def test_version_and_help(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0 and __version__ in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    assert "check" in capsys.readouterr().out
+
+
+def test_check_exit_codes(tmp_path, capsys):
+    lowpass = Filter.from_zpk([-1, -1], [0.95, 0.95], (0.05**2) / 4, "z", 0.02)
+    f = write_filter(lowpass, tmp_path / "lp.json")
+    req = tmp_path / "r.toml"
+    req.write_text("[meta]\ndomain = 'z'\nsample_time_s = 0.02\n[[gain]]\nband_hz = [0.01, 0.05]\n"
+                   "min_db = -1\nmax_db = 1\n")
+    assert main(["check", str(f), str(req), "--csv", str(tmp_path / "rows.csv")]) == 0
+    assert "PASS" in capsys.readouterr().out
+    assert (tmp_path / "rows.csv").read_text().startswith("requirement,")
+    assert main(["check", str(f), str(TABLE1)]) == 1
+    assert "FAIL" in capsys.readouterr().out
+
+
+def test_bad_input_is_one_line_exit_2(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"format": "workbench-filter", "version": 1,
+                               "sections": [{"domain": "z", "num": [1, 2], "den": [1, 0.5, 0.1],
+                                             "sample_time_s": 0.02}]}))
+    res = run("check", bad, TABLE1)
+    assert res.returncode == 2
+    assert res.stderr.strip().count("\n") == 0 and "Traceback" not in res.stderr
+    assert f"{bad}: sections[0]:" in res.stderr and "lengths must be equal" in res.stderr
+    res = run("check", tmp_path / "missing.json", TABLE1)
+    assert res.returncode == 2 and "missing.json" in res.stderr
+
+
+def test_export_c_writes_atomically(tmp_path):
+    filt = Filter.from_zpk([0.9j, -0.9j], [0.5 + 0.4j, 0.5 - 0.4j], 0.3, "z", 0.02)
+    f = write_filter(filt, tmp_path / "f.json")
+    assert main(["export-c", str(f), "-o", str(tmp_path / "out" / "flt.h")]) == 0
+    assert "FLT_N_SECTIONS" in (tmp_path / "out" / "flt.h").read_text()
+    assert [p.name for p in (tmp_path / "out").iterdir()] == ["flt.h"]  # no temporary left over
+
+
+def test_demo_runs(tmp_path):
+    res = run("demo", "-o", tmp_path / "demo")
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "demo").is_dir()
+
+
+def test_demo_failure_keeps_previous_report(tmp_path, monkeypatch):
+    out = tmp_path / "demo"
+    out.mkdir()
+    (out / "previous.txt").write_text("old")
+    import workbench.cli.demo as demo
+
+    def boom(*a, **k):
+        raise RuntimeError("interrupted")
+
+    monkeypatch.setattr(demo, "check_filter", boom)
+    with pytest.raises(RuntimeError):
+        main(["demo", "-o", str(out)])
+    assert [p.name for p in out.parent.iterdir()] == ["demo"]
+    assert (out / "previous.txt").read_text() == "old"

@@ -1,0 +1,43 @@
+"""``workbench check`` and ``workbench export-c``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..c_header import write_c_header
+from ..filter_json import read_filter
+from ..requirements import check_filter, read_requirements
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("check", help="evaluate a filter against a requirement file",
+                       description="Print the requirement table of FILTER.json against REQUIREMENTS.toml. "
+                                   "Exit 0 when every row passes, 1 when one fails, 2 on bad input.")
+    p.add_argument("filter", type=Path, metavar="FILTER.json")
+    p.add_argument("requirements", type=Path, metavar="REQUIREMENTS.toml")
+    p.add_argument("--csv", type=Path, metavar="OUT.csv", help="also write the rows as CSV")
+    p.set_defaults(func=run_check)
+
+    e = sub.add_parser("export-c", help="write a digital filter's coefficients as a C header",
+                       description="Write FILTER.json's sections (all digital) as a C header with "
+                                   "double and/or float coefficients and a DF2T step function.")
+    e.add_argument("filter", type=Path, metavar="FILTER.json")
+    e.add_argument("-o", "--output", type=Path, required=True, metavar="OUT.h")
+    e.add_argument("--name", help="C identifier prefix (default: the output file's stem)")
+    e.add_argument("--precision", choices=("double", "float", "both"), default="both")
+    e.set_defaults(func=run_export_c)
+
+
+def run_check(args) -> int:
+    report = check_filter(read_filter(args.filter), read_requirements(args.requirements))
+    print(report.table())
+    if args.csv:
+        report.write_csv(args.csv)
+    return 0 if report.passed else 1
+
+
+def run_export_c(args) -> int:
+    precisions = ("double", "float") if args.precision == "both" else (args.precision,)
+    path = write_c_header(read_filter(args.filter), args.output, args.name, precisions)
+    print(f"wrote {path}")
+    return 0

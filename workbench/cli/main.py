@@ -1,0 +1,51 @@
+"""Entry point of the ``workbench`` console command.
+
+Exit codes: 0 success (every requirement and margin met), 1 a requirement or
+margin is not met (or a design did not converge), 2 bad input.  Bad input is
+reported as one line naming the file, the place in it and the fault, never a
+traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from .. import __version__
+from ..errors import WorkbenchError
+
+# Capability modules, in pipeline order; each has add_parser(subparsers) and run(args).
+COMMAND_MODULES = ("check", "demo")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="workbench",
+        description="Stability margins and structural filters for flexible flight vehicles.",
+        epilog="Exit codes: 0 all requirements met, 1 a requirement or margin not met, 2 bad input.")
+    parser.add_argument("--version", action="version", version=f"workbench {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        importlib.import_module(f"{__package__}.{name}").add_parser(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except WorkbenchError as exc:
+        print(f"workbench: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("workbench: interrupted; nothing was moved into place", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Figures (matplotlib), one module per capability; used by the CLI and the reports."""
