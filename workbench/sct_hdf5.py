@@ -270,7 +270,7 @@ def write_sct(data: SCTData, path) -> Path:
             h5.create_dataset("frequency_hz", data=data.frequency_hz.astype(float))
             h5.create_dataset("inputs", data=np.array(data.inputs, dtype=object), dtype=strings)
             h5.create_dataset("outputs", data=np.array(data.outputs, dtype=object), dtype=strings)
-            g = h5.create_group("plant")
+            g = h5.create_group("plant", track_order=True)  # keep the configurations' order
             for name, a in data.plant.items():
                 g.create_dataset(name, data=a.astype(complex if np.iscomplexobj(a) else float))
             if data.controller is not None:
