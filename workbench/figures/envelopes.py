@@ -1,0 +1,85 @@
+"""Figures of Step 1 of seed 001: attenuation envelopes and the phase-lag table (matplotlib, Agg).
+
+:func:`plot_envelopes` draws the optimal envelope of each sensor path as a
+dashed line (the style of seed 001, Fig. 3), optionally with designed filters'
+gains over it; :func:`plot_phase_table` renders the Table-1 style rows
+(weights -> Bode phase lag per path) as a grouped bar chart.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .._files import atomic_path
+
+__all__ = ["plot_envelopes", "plot_phase_table"]
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_envelopes(result, path, filters: dict | None = None, title: str | None = None) -> Path:
+    """One panel per sensor path: ``max_gain_db`` (dashed) against frequency (log Hz).
+
+    ``filters`` maps a sensor name to a :class:`workbench.filters.Filter` whose
+    gain is drawn solid over its envelope (seed 001 Fig. 3).  The structural band
+    is shaded; infeasible frequencies are marked.  Written atomically as PNG.
+    """
+    plt = _pyplot()
+    names = list(result.outputs)
+    n = len(names)
+    fig, axes = plt.subplots(n, 1, figsize=(8, 1.9 * n + 0.8), sharex=True, squeeze=False)
+    f = result.frequency_hz
+    for k, (ax, name) in enumerate(zip(axes[:, 0], names, strict=True)):
+        ax.semilogx(f, result.max_gain_db[:, k], "k--", lw=1.4, label=f"{name} envelope")
+        if filters and name in filters:
+            ax.semilogx(f, filters[name].gain_db(f), "C0-", lw=1.2, label=f"{name} filter")
+        ax.axvspan(result.band_hz[0], min(result.band_hz[1], f[-1]), color="0.92", zorder=0)
+        bad = ~result.feasible
+        if bad.any():
+            ax.plot(f[bad], result.max_gain_db[bad, k], "rx", ms=4, label="infeasible at floor")
+        ax.set_ylabel("gain, dB")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(loc="lower left", fontsize=8)
+        ax.text(0.99, 0.05, f"Bode lag at {result.crossover_hz:g} Hz: {result.phase_lag_deg[k]:.2f} deg",
+                transform=ax.transAxes, ha="right", va="bottom", fontsize=8)
+    axes[-1, 0].set_xlabel("frequency, Hz")
+    fig.suptitle(title or f"Optimal attenuation envelopes ({result.method}, margin {result.margin_db:g} dB)")
+    fig.tight_layout()
+    path = Path(path)
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    return path
+
+
+def plot_phase_table(result, path) -> Path:
+    """Grouped bars: for each table row (cost function), the Bode lag of every path."""
+    plt = _pyplot()
+    rows = result.table
+    names = list(result.outputs)
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    width = 0.8 / max(len(rows), 1)
+    xs = np.arange(len(names))
+    for r, row in enumerate(rows):
+        label = f"{row.label} [{' '.join(f'{w:.3g}' for w in row.weights)}]"
+        ax.bar(xs + (r - (len(rows) - 1) / 2) * width, row.phase_lag_deg, width, label=label)
+    ax.set_xticks(xs, names)
+    ax.set_ylabel(f"phase lag at {result.crossover_hz:g} Hz, deg")
+    ax.grid(True, axis="y", alpha=0.3)
+    ax.legend(fontsize=7, loc="upper left")
+    ax.set_title("Bode phase lag per sensor path (seed 001, Table 1 style)")
+    fig.tight_layout()
+    path = Path(path)
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    return path
