@@ -51,6 +51,8 @@ DESIGN_KEYS: dict[str, tuple[type, str]] = {
     "pole_zero_separation_min": (float, "delta of seed 000 Eq. 5: least pole-zero distance"),
     "starts": (int, "number of multi-start points"),
     "seed": (int, "random seed of the multi-start"),
+    "fixed_point_word_bits": (int, "word length (bits, sign included) of the fixed-point coefficient study"),
+    "fixed_point_fraction_bits": (int, "fraction bits of the fixed-point format (default: best precision per form)"),
 }
 
 _META_KEYS = {"name", "domain", "sample_time_s", "order"}

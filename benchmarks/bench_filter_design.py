@@ -1,0 +1,108 @@
+"""Benchmark of the seed 000 bending-filter designer on Table 1.
+
+Compares, on the SAME starting points in the same run:
+
+* the designer (``workbench.goal_attainment.solve_start``): scaled polar variables,
+  analytic Jacobians, exchange of band points, feasibility stage;
+* a plain SLSQP goal attainment of Eq. 6: the same polar parameters ``x`` directly,
+  the bands sampled on a fixed dense grid (64 points per octave), scipy's default
+  finite-difference Jacobians, no feasibility stage.
+
+Prints the median CPU time per start of each, the ratio, how many starts of each
+pass Table 1 (by ``workbench.requirements.evaluate``) and their best stop-band
+levels, then the wall time of the whole default design (``design_filter`` with its
+default starts and workers).
+
+    PYTHONPATH=. python benchmarks/bench_filter_design.py [--starts N] [--seed S]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import minimize
+
+from workbench import goal_attainment as ga
+from workbench import zplane
+from workbench.filters import Filter
+from workbench.requirements import evaluate, read_requirements
+
+TABLE1 = Path(__file__).resolve().parents[1] / "models" / "filters" / "seed000_table1.toml"
+
+
+def plain_slsqp(req, settings, x0, points_per_octave=64.0, maxiter=100):
+    """Eq. 6 by plain SLSQP: fixed dense grid, finite-difference gradients."""
+    problem = ga.GoalAttainmentProblem(req, settings)
+    pts = problem._grid(points_per_octave, 16)
+    goal = pts.weight > 0
+    lo, hi = problem.lower, problem.upper
+    delta = settings.separation_min
+
+    def excess(x):
+        return problem.excess(x, pts, need_grad=False)[0]
+
+    def cons(v):
+        e = excess(v[:-1])
+        return np.concatenate([v[-1] * pts.weight[goal] - e[goal], -e[~goal], zplane.separation(v[:-1]) - delta])
+
+    e0 = excess(x0)
+    v0 = np.append(x0, np.max(e0[goal] / pts.weight[goal]) + 0.1)
+    res = minimize(lambda v: v[-1], v0, method="SLSQP", bounds=list(zip(lo, hi, strict=True)) + [(-200, None)],
+                   constraints=[{"type": "ineq", "fun": cons}], options={"maxiter": maxiter})
+    return res.x[:-1]
+
+
+def verdict(req, x):
+    z, p, k = zplane.zpk(x)
+    rep = evaluate(req, Filter.from_zpk(z, p, k, "z", req.sample_time_s))
+    worst = {r.band_hz: r.worst for r in rep.rows if r.kind == "gain" and r.bound_kind == "max"}
+    return rep.passed, worst[(1.9, 15.0)], worst[(1.9, 2.28)]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--starts", type=int, default=12)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    req = read_requirements(TABLE1)
+    s = ga.design_settings(req, starts=args.starts, seed=args.seed)
+    problem = ga.GoalAttainmentProblem(req, s)
+    starts = ga.starting_points(req, s)
+    rows = {"designer": [], "plain SLSQP + FD": []}
+    with ga._single_thread_blas():
+        for i, (kind, x0) in enumerate(starts):
+            t = time.process_time()
+            r = ga.solve_start(problem, x0, i, kind)
+            rows["designer"].append((time.process_time() - t, *verdict(req, r.x)))
+            t = time.process_time()
+            x = plain_slsqp(req, s, x0)
+            rows["plain SLSQP + FD"].append((time.process_time() - t, *verdict(req, x)))
+    print(f"Table 1, order {s.order}, {len(starts)} starts (seed {args.seed}), CPU time per start, one thread")
+    print(f"{'method':<18} {'median s':>9} {'passing':>8} {'best 1.9-15 Hz':>15} {'best 1.9-2.28 Hz':>17}")
+    med = {}
+    for name, rs in rows.items():
+        t = np.array([r[0] for r in rs])
+        ok = [r for r in rs if r[1]]
+        med[name] = float(np.median(t))
+        b15 = min((r[2] for r in ok), default=float("nan"))
+        b2 = min((r[3] for r in ok), default=float("nan"))
+        print(f"{name:<18} {med[name]:>9.3f} {len(ok):>5}/{len(rs):<2} {b15:>12.2f} dB {b2:>14.2f} dB")
+    print(f"speed-up per start (median): {med['plain SLSQP + FD'] / med['designer']:.1f}x")
+    for name, rs in rows.items():
+        n_ok = sum(r[1] for r in rs)
+        total = sum(r[0] for r in rs)
+        print(f"{name:<18} CPU seconds per PASSING start: " + (f"{total / n_ok:.3f}" if n_ok else "inf (none passed)"))
+    t = time.perf_counter()
+    result = ga.design_filter(req)
+    wall = time.perf_counter() - t
+    print(f"whole default design (starts {result.settings.starts}, workers 2): {wall:.2f} s wall, "
+          f"passed {result.passed}, float32 {result.passed_float32}, "
+          f"1.9-15 Hz {result.worst_gain_db((1.9, 15.0)):.2f} dB, "
+          f"1.9-2.28 Hz {result.worst_gain_db((1.9, 2.28)):.2f} dB")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,99 @@
+"""``workbench design-filter``: the optimal recursive bending-filter designer (seed 000).
+
+A thin shell over :func:`workbench.goal_attainment.design_filter` (and
+``design_filter_auto_order``): reads the requirement file, designs, writes OUTDIR
+as a whole (filter.json, requirements.csv, summary.txt, design_log.json and the
+two figures), prints the summary.  Exit 0 when every row passes, 1 when the best
+design misses one (its gamma and binding rows are printed and written), 2 on bad
+input.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from .._files import atomic_directory
+from ..filters import Filter
+from ..goal_attainment import design_filter, design_filter_auto_order
+from ..implementation import round_sections
+from ..requirements import read_requirements
+
+
+def _order(text: str):
+    if text == "auto":
+        return "auto"
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an even integer or 'auto', got {text!r}") from None
+    if n <= 0 or n % 2:
+        raise argparse.ArgumentTypeError(f"must be a positive even integer or 'auto', got {n}")
+    return n
+
+
+def _positive(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {n}")
+    return n
+
+
+def _seed(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text!r}") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {n}")
+    return n
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "design-filter", help="design an optimal recursive bending filter (z-plane goal attainment)",
+        description="Design the digital filter of REQUIREMENTS.toml by z-plane goal attainment "
+                    "(seed 000): gain rows with a weight are goals pushed past their bounds, the other "
+                    "rows hard constraints.  Writes OUTDIR/filter.json (zpk, 4th-order sections, biquads, "
+                    "finite-word-length study), requirements.csv, summary.txt, design_log.json, "
+                    "pole_zero_map.png and response.png.  Exit 0 when every requirement passes, 1 when "
+                    "the best design misses one, 2 on bad input.")
+    p.add_argument("requirements", type=Path, metavar="REQUIREMENTS.toml")
+    p.add_argument("-o", "--outdir", type=Path, metavar="OUTDIR",
+                   help="output folder, replaced as a whole (default: <requirements stem>_filter)")
+    p.add_argument("--order", type=_order, metavar="N|auto",
+                   help="even filter order, or 'auto' for the lowest order that passes (default: meta.order)")
+    p.add_argument("--starts", type=_positive, metavar="N", help="multi-start points (default: [design].starts or 12)")
+    p.add_argument("--seed", type=_seed, metavar="S", help="multi-start seed (default: [design].seed or 0)")
+    p.add_argument("--workers", type=_positive, metavar="N", help="processes for the multi-start (default: 2)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    req = read_requirements(args.requirements)
+    outdir = args.outdir or Path(f"{Path(args.requirements).stem}_filter")
+    if args.order == "auto":
+        result = design_filter_auto_order(req, args.starts, args.seed, args.workers)
+    else:
+        result = design_filter(req, args.order, args.starts, args.seed, args.workers)
+    with atomic_directory(outdir) as tmp:
+        result.write_files(tmp)
+        # figures are drawn here, not by the library (layering: only the CLI imports figures)
+        from ..figures.bending_filter import plot_pole_zero_map, plot_response_with_masks
+        zeros, poles, _ = result.filter.zpk()
+        plot_pole_zero_map(zeros, poles, result.settings.bounds, tmp / "pole_zero_map.png",
+                           title=f"order {result.order}: zeros, poles and sectors")
+        rounded = Filter(round_sections(list(result.filter.sections), "float32"))
+        plot_response_with_masks(req, result.filter.response, tmp / "response.png",
+                                 extra={"4th-order sections, float32": rounded.response})
+    print(result.summary())
+    print(f"wrote {outdir}/ (filter.json, requirements.csv, summary.txt, design_log.json, "
+          "pole_zero_map.png, response.png)")
+    if not result.passed:
+        print(f"the best design misses a requirement: gamma = {result.gamma:+.2f}; binding rows: "
+              + ", ".join(f"{r.label} {r.bound_kind} ({r.slack:+.2f} {r.unit})" for r in result.binding_rows()))
+        return 1
+    return 0
