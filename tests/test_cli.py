@@ -62,10 +62,12 @@ def test_export_c_writes_atomically(tmp_path):
     assert [p.name for p in (tmp_path / "out").iterdir()] == ["flt.h"]  # no temporary left over
 
 
+@pytest.mark.slow
 def test_demo_runs(tmp_path):
     res = run("demo", "-o", tmp_path / "demo")
     assert res.returncode == 0, res.stderr
-    assert (tmp_path / "demo").is_dir()
+    assert (tmp_path / "demo" / "bending_filter" / "filter.json").is_file()
+    assert (tmp_path / "demo" / "envelopes" / "envelopes.h5").is_file()
 
 
 def test_demo_failure_keeps_previous_report(tmp_path, monkeypatch):
@@ -74,11 +76,10 @@ def test_demo_failure_keeps_previous_report(tmp_path, monkeypatch):
     (out / "previous.txt").write_text("old")
     import workbench.cli.demo as demo
 
-    def boom(*a, **k):
-        raise RuntimeError("interrupted")
+    def failing_steps(tmp):
+        return [("a step that cannot run", ["check", str(tmp_path / "missing.json"), str(TABLE1)])]
 
-    monkeypatch.setattr(demo, "check_filter", boom)
-    with pytest.raises(RuntimeError):
-        main(["demo", "-o", str(out)])
+    monkeypatch.setattr(demo, "steps", failing_steps)
+    assert main(["demo", "-o", str(out)]) == 2
     assert [p.name for p in out.parent.iterdir()] == ["demo"]
     assert (out / "previous.txt").read_text() == "old"

@@ -1,47 +1,71 @@
-"""``workbench demo``: run the built-in examples into ``reports/``.
+"""``workbench demo``: run the built-in examples into ``reports/demo``.
 
-It runs every capability that has landed on the shipped models and data, so a
-new user sees the whole pipeline work; it must never fail on a clean install.
+Each step is one of the workbench's own commands on the shipped models and
+data, so a new user sees the pipeline work end to end and can repeat any step
+by hand.  A step whose requirements or margins are not met (exit 1) is a
+finding, shown in the summary; a step that cannot run (exit 2) fails the demo.
+The output folder is replaced only when every step has run.
 """
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
-import numpy as np
-
 from .._files import atomic_directory
-from ..c_header import write_c_header
-from ..filter_json import write_filter
-from ..filters import Filter
-from ..requirements import check_filter, read_requirements
-from ..resources import model_path
+from ..resources import data_path, model_path
+
+
+def steps(out: Path) -> list[tuple[str, list[str]]]:
+    """The demo's steps: (title, command-line arguments), writing under ``out``."""
+    table1 = model_path("filters/seed000_table1.toml")
+    fighter = data_path("generic_fighter_sct.h5")
+    return [
+        ("Seed 000 Table 1 bending filter (z-plane goal attainment)",
+         ["design-filter", str(table1), "-o", str(out / "bending_filter")]),
+        ("Generic fighter SCT margins without notch filters (seed 001 Eq. 1-2)",
+         ["sct", "margins", str(fighter), "--json", str(out / "sct_margins_unfiltered.json"),
+          "--csv", str(out / "sct_margins_unfiltered.csv")]),
+        ("Generic fighter optimal attenuation envelopes, weights 1,1,1,1,1 (seed 001 Step 1)",
+         ["envelopes", str(fighter), "--weights", "1,1,1,1,1", "-o", str(out / "envelopes")]),
+    ]
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("demo", help="run the built-in examples into reports/",
-                       description="Run the built-in examples (shipped models and data) and write "
-                                   "their results under OUT (default reports/demo).")
+    p = sub.add_parser("demo", help="run the built-in examples into reports/demo",
+                       description="Run the built-in examples (shipped models and data) with the workbench's "
+                                   "own commands and write their results under OUT (default reports/demo). "
+                                   "Exit 0 when every step ran (unmet requirements are findings, listed), "
+                                   "2 when a step could not run.")
     p.add_argument("-o", "--output", type=Path, default=Path("reports/demo"), metavar="OUT")
     p.set_defaults(func=run)
 
 
-def run(args) -> int:
-    out = Path(args.output)
-    with atomic_directory(out) as tmp:
-        req = read_requirements(model_path("filters/seed000_table1.toml"))
-        # A classical reference: an 8th-order elliptic low-pass at the Table 1 sample time,
-        # to show what Table 1 asks beyond a textbook filter.
-        import scipy.signal as ss
+class _StepFailed(Exception):
+    def __init__(self, title: str, rc: int):
+        super().__init__(title)
+        self.title, self.rc = title, rc
 
-        z, p, k = ss.ellip(8, 1.0, 40.0, 1.9, fs=1 / req.sample_time_s, output="zpk")
-        ref = Filter.from_zpk(z, p, k, "z", req.sample_time_s, name="elliptic reference (8th order)")
-        report = check_filter(ref, req)
-        write_filter(ref, tmp / "elliptic_reference.json")
-        report.write_csv(tmp / "elliptic_reference_requirements.csv")
-        write_c_header(ref, tmp / "elliptic_reference.h")
-        print(f"Seed 000 Table 1 against an 8th-order elliptic low-pass ({int(np.sum([r.passed for r in report.rows]))}"
-              f" of {len(report.rows)} rows pass):")
-        print(report.table())
+
+def run(args) -> int:
+    from .main import main
+
+    out = Path(args.output)
+    summary = []
+    try:
+        with atomic_directory(out) as tmp:
+            for title, argv in steps(tmp):
+                print(f"\n== {title}\n   workbench {' '.join(argv)}".replace(str(tmp), str(out)), flush=True)
+                t0 = time.perf_counter()
+                rc = main(argv)
+                summary.append((title, rc, time.perf_counter() - t0))
+                if rc not in (0, 1):
+                    raise _StepFailed(title, rc)  # leaves the previous OUT untouched
+    except _StepFailed as exc:
+        print(f"workbench demo: step failed (exit {exc.rc}): {exc.title}; {out} left as it was")
+        return exc.rc
+    print("\nDemo summary:")
+    for title, rc, seconds in summary:
+        print(f"  {'all met ' if rc == 0 else 'findings'}  {seconds:6.1f} s  {title}")
     print(f"wrote {out}/")
     return 0
