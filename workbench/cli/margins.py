@@ -1,0 +1,83 @@
+"""``workbench margins``: every margin of a launch vehicle's PD autopilot loop (seed 000 Eq. 7).
+
+A thin shell over :func:`workbench.dispersions.vehicle_margins`: reads the
+vehicle TOML, picks the flight time, adds filter JSON files, prints the margin
+table, and optionally writes the margins (JSON) and the open-loop frequency
+response (structural-coupling HDF5, one input, one output, the flight time as
+the configuration name).  Exit 0 when the closed loop is stable and every
+margin meets its criterion, 1 otherwise, 2 on bad input.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import ValidationError
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "margins", help="classical margins of a launch vehicle's autopilot loop (every crossing)",
+        description="Build the flexible launch-vehicle model of VEHICLE.toml at one flight time, close the "
+                    "PD autopilot loop of seed 000 Eq. 7 (broken at the actuator command) and print every "
+                    "gain and phase crossing, the aero/rigid/slosh/bending margins against the file's "
+                    "criteria and the closed-loop verdict (sampled-data eigenvalues, checked against the "
+                    "Nyquist count). Exit 0 all margins met, 1 a margin not met or the loop unstable, "
+                    "2 bad input.")
+    p.add_argument("vehicle", type=Path, metavar="VEHICLE.toml")
+    p.add_argument("--time", metavar="NAME", help="flight time (default: the file's meta.default_time)")
+    p.add_argument("--filters", nargs="+", default=[], metavar="[rate=|attitude=]FILTER.json",
+                   help="filter JSON files; 'attitude=F.json' for the attitude path, 'rate=F.json' or a bare "
+                        "path for the rate path; several files on one path are cascaded")
+    p.add_argument("--analog", action="store_true",
+                   help="treat the autopilot as analog (no sampling; the loop delay stays)")
+    p.add_argument("--delay-s", type=float, metavar="SECONDS",
+                   help="replace the file's loop delay (computation + sensor), s")
+    p.add_argument("--json", type=Path, metavar="OUT.json", help="write the margins and every crossing")
+    p.add_argument("--save-response", type=Path, metavar="OUT.h5",
+                   help="write the open-loop frequency response (sct-hdf5 layout)")
+    p.set_defaults(func=run)
+
+
+def _filters(specs):
+    from ..filter_json import read_filter
+
+    paths = {"attitude": [], "rate": []}
+    for spec in specs:
+        key, sep, path = spec.partition("=")
+        if not sep:
+            key, path = "rate", spec
+        if key not in paths:
+            raise ValidationError(f"--filters: {spec!r}: the path name must be 'rate' or 'attitude'")
+        paths[key].append(read_filter(path))
+    out = {}
+    for key, filters in paths.items():
+        if filters:
+            out[f"{key}_filter"] = filters[0].cascade(*filters[1:]) if len(filters) > 1 else filters[0]
+    return out
+
+
+def run(args) -> int:
+    from ..autopilot import PDAutopilot
+    from ..dispersions import vehicle_margins
+    from ..vehicle import read_vehicle
+
+    ft = read_vehicle(args.vehicle).time(args.time)
+    changes = {"sample_time_s": 0.0} if args.analog else {}
+    if args.delay_s is not None:
+        changes["delay_s"] = args.delay_s
+    ap = PDAutopilot.from_flight_time(ft, **_filters(args.filters), **changes)
+    result, loop, grid = vehicle_margins(ft, ap)
+    print(result.table())
+    if args.json:
+        result.to_json(args.json)
+    if args.save_response:
+        from ..sct_hdf5 import SCTData, write_sct
+
+        fr = loop.frequency_response(grid)
+        write_sct(SCTData(frequency_hz=fr.frequency_hz, inputs=("delta_c",), outputs=("L",),
+                          plant={ft.name: fr.data},
+                          title=f"{ft.vehicle_name}: open loop L (seed 000 Eq. 7), broken at the actuator "
+                                f"command, 1 + L convention, flight time {ft.name}",
+                          source=f"workbench margins {args.vehicle}"), args.save_response)
+    return 0 if result.passed else 1

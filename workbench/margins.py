@@ -1,0 +1,719 @@
+"""Classical SISO margins of an open loop, every crossing, classified for a launch vehicle.
+
+The loop ``L`` is broken at the actuator command in the ``1 + L`` convention
+(seed 000 Eq. 7).  For a flexible, aerodynamically unstable booster the loop is
+conditionally stable and crosses the critical lines many times, so this module
+reports *every* crossing, not the single pair of numbers of a ``margin()`` call
+(lv_model.md 3.4):
+
+* **phase crossovers** (``L`` real and negative, phase ``-180 + k 360`` deg): the
+  gain margin ``-20 log10 |L|`` dB -- positive: the gain may rise that much;
+  negative: it may fall by its magnitude (the low-frequency "aero" margin);
+* **gain crossovers** (``|L| = 1``): the phase margin, phase ``+ 180`` wrapped to
+  ``[-180, 180)`` deg, and the delay margin ``((phase + 180) mod 360) / (360 f)`` s;
+* crossings at 0 Hz and at the Nyquist frequency where ``L`` is real there.
+
+Crossings are located on a grid and refined on the model (vectorized Illinois
+regula falsi on ``log|L|`` and ``Im L / |L|`` over log-frequency), so their
+frequencies do not depend on the grid.  They are then classified by frequency
+band (rigid body, each slosh and bending mode) against configurable criteria
+(defaults: rigid 6 dB / 30 deg; bending gain-stabilized 6 dB below critical,
+phase-stabilized 30 deg -- seed 000 section 3).  The same crossing count gives
+the Nyquist encirclements of ``-1``.
+
+Everything is vectorized over a leading case axis (dispersions).  Phase is
+continuous (unwrapped, starting in ``(-270, 90]`` deg at the lowest frequency).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, fields
+
+import numpy as np
+
+from ._files import atomic_write_text
+from .errors import InputFileError, ValidationError
+from .frequency_response import FrequencyResponse
+
+__all__ = ["Criteria", "Crossings", "ModeSet", "BatchMargins", "MarginResult", "find_crossings",
+           "compute_margins", "margins_from_response", "nichols_data", "continuous_phase_deg"]
+
+Evaluator = Callable[[np.ndarray, np.ndarray], np.ndarray]   # (case [P], frequency_hz [P]) -> L [P]
+
+
+# ------------------------------------------------------------------- criteria
+@dataclass(frozen=True)
+class Criteria:
+    """Required margins (lv_model.md 3; seed 000 section 3). dB, deg, s.
+
+    ``bending_gain_margin_db``: a gain-stabilized mode's peak must lie this far
+    below 0 dB; ``bending_phase_margin_deg``: a phase-stabilized mode's gain
+    crossovers must lie this far from every critical line.  Slosh the same way.
+    ``mode_band_fraction``: a mode's peak is sought within ``f/(1+b) .. f(1+b)``
+    of its frequency (cut at the midpoints to neighbouring modes); a
+    gain-stabilized mode owns the crossings in that band.  A phase-stabilized
+    mode (peak above 0 dB) owns its lobe: the crossings between the gain
+    crossovers that bracket its peak, at most ``mode_lobe_factor`` away.
+    """
+
+    aero_gain_margin_db: float = 6.0
+    rigid_gain_margin_db: float = 6.0
+    rigid_phase_margin_deg: float = 30.0
+    slosh_gain_margin_db: float = 6.0
+    slosh_phase_margin_deg: float = 30.0
+    bending_gain_margin_db: float = 6.0
+    bending_phase_margin_deg: float = 30.0
+    delay_margin_s: float = 0.0
+    mode_band_fraction: float = 0.2
+    mode_lobe_factor: float = 2.0
+
+    @classmethod
+    def from_mapping(cls, mapping: dict | None, path="<criteria>", place: str = "criteria") -> Criteria:
+        """From a ``[criteria]`` table; an unknown key is an error naming the file and key."""
+        names = {f.name for f in fields(cls)}
+        kw = {}
+        for k, v in (mapping or {}).items():
+            if k not in names:
+                raise InputFileError(path, f"{place}.{k}", f"unknown key (known: {', '.join(sorted(names))})")
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise InputFileError(path, f"{place}.{k}", f"must be a finite number >= 0, got {v!r}")
+            kw[k] = float(v)
+        return cls(**kw)
+
+    def for_kind(self, kind: str) -> tuple[float, float]:
+        """(gain dB, phase deg) required of a mode of this kind."""
+        if kind == "slosh":
+            return self.slosh_gain_margin_db, self.slosh_phase_margin_deg
+        return self.bending_gain_margin_db, self.bending_phase_margin_deg
+
+
+# ------------------------------------------------------------------ utilities
+def continuous_phase_deg(L: np.ndarray) -> np.ndarray:
+    """Unwrapped phase (deg) along the last axis, starting in ``(-270, 90]`` deg."""
+    ph = np.unwrap(np.angle(L), axis=-1)
+    first = np.degrees(ph[..., :1])
+    shift = 360.0 * np.ceil((-270.0 - first) / 360.0 + 1e-12)
+    shift = np.where(first > 90.0, shift, np.where(first <= -270.0, shift, 0.0))
+    return np.degrees(ph) + shift
+
+
+def _wrap180(x):
+    """Degrees to ``[-180, 180)``."""
+    return (np.asarray(x) + 180.0) % 360.0 - 180.0
+
+
+def _illinois(fun, case, a, b, fa, fb, *, tol=1e-12, iters=80):
+    """Vectorized Illinois regula falsi: roots of ``fun(case, t)`` in brackets ``[a, b]``."""
+    a, b, fa, fb = (np.array(x, float) for x in (a, b, fa, fb))
+    active = np.ones(a.shape, bool)
+    for _ in range(iters):
+        if not active.any():
+            break
+        i = np.flatnonzero(active)
+        denom = fb[i] - fa[i]
+        c = np.where(denom != 0, b[i] - fb[i] * (b[i] - a[i]) / np.where(denom != 0, denom, 1.0),
+                     0.5 * (a[i] + b[i]))
+        fc = fun(case[i], c)
+        flip = fc * fb[i] < 0
+        a[i] = np.where(flip, b[i], a[i])
+        fa[i] = np.where(flip, fb[i], 0.5 * fa[i])
+        b[i], fb[i] = c, fc
+        done = (np.abs(b[i] - a[i]) <= tol * np.maximum(1.0, np.abs(b[i]))) | (fc == 0)
+        active[i[done]] = False
+    return b
+
+
+def _group_min(case: np.ndarray, value: np.ndarray, nc: int):
+    """Per case, the minimum of ``value`` and its index (``inf``/``-1`` where a case has none)."""
+    out = np.full(nc, np.inf)
+    idx = np.full(nc, -1)
+    if case.size:
+        order = np.lexsort((value, case))
+        first = np.concatenate([[True], np.diff(case[order]) != 0])
+        sel = order[first]
+        out[case[sel]] = value[sel]
+        idx[case[sel]] = sel
+    return out, idx
+
+
+# ------------------------------------------------------------------ crossings
+@dataclass
+class Crossings:
+    """Every crossing of every case, as flat arrays of equal length.
+
+    ``kind``: 0 gain crossover (``|L| = 1``, carries a phase margin), 1 phase
+    crossover (``L < 0`` real, carries a gain margin).  ``direction``: sign of
+    ``d Im L / d f`` (phase crossovers) or of ``d |L| / d f`` (gain crossovers).
+    ``region``: index of the mode band it falls in, -1 for rigid body.
+    """
+
+    case: np.ndarray
+    kind: np.ndarray
+    frequency_hz: np.ndarray
+    gain_db: np.ndarray
+    phase_deg: np.ndarray
+    direction: np.ndarray
+    endpoint: np.ndarray            # 0 interior, 1 at 0 Hz, 2 at the Nyquist frequency
+    region: np.ndarray = None
+
+    @property
+    def gain_margin_db(self) -> np.ndarray:
+        """``-20 log10 |L|`` (meaningful for phase crossovers)."""
+        return -self.gain_db
+
+    @property
+    def phase_margin_deg(self) -> np.ndarray:
+        """Phase + 180 wrapped to [-180, 180) (meaningful for gain crossovers)."""
+        return _wrap180(self.phase_deg + 180.0)
+
+    @property
+    def delay_margin_s(self) -> np.ndarray:
+        """Added delay that brings a gain crossover onto a critical line, s."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return ((self.phase_deg + 180.0) % 360.0) / 360.0 / self.frequency_hz
+
+    def take(self, mask) -> Crossings:
+        return Crossings(*(getattr(self, f.name)[mask] if getattr(self, f.name) is not None else None
+                           for f in fields(self)))
+
+
+def _concat(parts: list[Crossings]) -> Crossings:
+    return Crossings(*(np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(Crossings)
+                       if f.name != "region"))
+
+
+def find_crossings(frequency_hz: np.ndarray, L: np.ndarray, evaluate: Evaluator | None = None, *,
+                   L_dc: np.ndarray | None = None, L_nyquist: np.ndarray | None = None,
+                   nyquist_hz: float | None = None, min_gain_db: float = -100.0) -> Crossings:
+    """Every gain and phase crossover of ``L [nc, nf]`` on grids ``frequency_hz [nc, nf]``.
+
+    Brackets come from sign changes on the grid (of ``log|L|``, and of ``Im L`` where
+    ``Re L < 0``); ``evaluate(case, f)`` refines them on the model (without it, on
+    the data by log-frequency interpolation).  ``L_dc`` / ``L_nyquist [nc]`` add the
+    crossings at 0 Hz / at ``nyquist_hz`` where ``L`` is real and negative there.
+    Phase crossovers below ``min_gain_db`` (e.g. at a loop zero) are dropped.
+    """
+    f = np.atleast_2d(np.asarray(frequency_hz, float))
+    L = np.atleast_2d(np.asarray(L, complex))
+    if f.shape != L.shape:
+        raise ValidationError(f"find_crossings: grid {f.shape} and response {L.shape} differ")
+    nc, nf = L.shape
+    if evaluate is None:
+        evaluate = _interpolating_evaluator(f, L)
+    ph = continuous_phase_deg(L)
+    logm = np.log(np.abs(L) + 1e-300)
+    t = np.log(f)
+    parts = []
+
+    def refine(rows, cols, fun):
+        ta, tb = t[rows, cols], t[rows, cols + 1]
+        fa, fb = fun(rows, ta), fun(rows, tb)
+        root = _illinois(fun, rows, ta, tb, fa, fb)
+        fr = np.exp(root)
+        Lr = evaluate(rows, fr)
+        # continuous phase: the grid's unwrapped phase at the left end plus the local change
+        phr = ph[rows, cols] + np.degrees(np.angle(Lr / L[rows, cols]))
+        return fr, Lr, phr, np.sign(fb - fa)
+
+    def gain_fun(rows, tt):
+        return np.log(np.abs(evaluate(rows, np.exp(tt))) + 1e-300)
+
+    def phase_fun(rows, tt):
+        v = evaluate(rows, np.exp(tt))
+        return v.imag / np.maximum(np.abs(v), 1e-300)
+
+    neg = logm < 0
+    rows, cols = np.nonzero(neg[:, :-1] != neg[:, 1:])
+    if rows.size:
+        fr, Lr, phr, d = refine(rows, cols, gain_fun)
+        parts.append(Crossings(rows, np.zeros(rows.size, int), fr, 20 * np.log10(np.abs(Lr)), phr, d,
+                               np.zeros(rows.size, int)))
+    im_neg = L.imag < 0
+    left = (L.real[:, :-1] < 0) | (L.real[:, 1:] < 0)
+    rows, cols = np.nonzero((im_neg[:, :-1] != im_neg[:, 1:]) & left)
+    if rows.size:
+        fr, Lr, phr, d = refine(rows, cols, phase_fun)
+        ok = Lr.real < 0
+        gdb = 20 * np.log10(np.abs(Lr) + 1e-300)
+        ok &= gdb > min_gain_db
+        # snap the continuous phase onto the critical line it crosses
+        phr = np.round((phr + 180.0) / 360.0) * 360.0 - 180.0
+        parts.append(Crossings(rows[ok], np.ones(ok.sum(), int), fr[ok], gdb[ok], phr[ok], d[ok],
+                               np.zeros(ok.sum(), int)))
+    for Le, where, col, fe in ((L_dc, 1, 0, 0.0), (L_nyquist, 2, -1, nyquist_hz)):
+        if Le is None:
+            continue
+        Le = np.asarray(Le, complex).reshape(nc)
+        real_neg = np.isfinite(Le) & (Le.real < 0) & (np.abs(Le.imag) <= 1e-9 * np.abs(Le))
+        real_neg &= 20 * np.log10(np.abs(Le) + 1e-300) > min_gain_db
+        r = np.flatnonzero(real_neg)
+        if r.size:
+            phr = np.round((ph[r, col] + 180.0) / 360.0) * 360.0 - 180.0
+            parts.append(Crossings(r, np.ones(r.size, int), np.full(r.size, float(fe)),
+                                   20 * np.log10(np.abs(Le[r])), phr, np.sign(L.imag[r, col]),
+                                   np.full(r.size, where)))
+    if not parts:
+        e = np.zeros(0)
+        return Crossings(e.astype(int), e.astype(int), e, e, e, e, e.astype(int))
+    c = _concat(parts)
+    order = np.lexsort((c.frequency_hz, c.case))
+    return c.take(order)
+
+
+def _interpolating_evaluator(f: np.ndarray, L: np.ndarray) -> Evaluator:
+    """Log-frequency interpolation of log-magnitude and continuous phase (data without a model)."""
+    logf, logm, ph = np.log(f), np.log(np.abs(L) + 1e-300), np.unwrap(np.angle(L), axis=-1)
+
+    def ev(case, fq):
+        out = np.empty(np.shape(fq), complex)
+        for c in np.unique(case):
+            m = case == c
+            x = np.log(fq[m])
+            out[m] = np.exp(np.interp(x, logf[c], logm[c]) + 1j * np.interp(x, logf[c], ph[c]))
+        return out
+    return ev
+
+
+def encirclements_ccw(cr: Crossings, nc: int) -> np.ndarray:
+    """Counter-clockwise encirclements of ``-1`` by ``L`` over the whole contour
+    (frequency from minus to plus the Nyquist frequency, or infinity), per case.
+
+    Counted from the phase crossovers left of ``-1`` (``|L| > 1``): one crossing
+    with ``Im L`` decreasing is a counter-clockwise pass.  Interior crossings count
+    twice (the mirrored negative-frequency half), the 0 Hz and Nyquist points once.
+    The closed loop then has ``P - W`` unstable poles (``P`` open-loop unstable poles).
+    """
+    m = (cr.kind == 1) & (cr.gain_db > 0)
+    w = np.zeros(nc)
+    d = cr.direction[m]
+    contrib = np.where(cr.endpoint[m] == 0, -2.0 * d, np.where(cr.endpoint[m] == 1, -d, d))
+    np.add.at(w, cr.case[m], contrib)
+    return np.rint(w).astype(int)
+
+
+# ---------------------------------------------------------------- mode bands
+@dataclass(frozen=True)
+class ModeSet:
+    """The lightly damped modes of a loop: names, kinds (``slosh``/``bending``),
+    coupled frequency (Hz) and damping ``[nc, nm]``."""
+
+    names: tuple[str, ...]
+    kinds: tuple[str, ...]
+    frequency_hz: np.ndarray
+    damping_ratio: np.ndarray
+
+    @property
+    def nm(self) -> int:
+        return len(self.names)
+
+    def bands(self, fraction: float) -> tuple[np.ndarray, np.ndarray]:
+        """Band edges ``[nc, nm]``: ``f/(1+b) .. f(1+b)``, cut at the geometric
+        midpoints to neighbouring modes."""
+        fm = np.atleast_2d(self.frequency_hz)
+        lo, hi = fm / (1 + fraction), fm * (1 + fraction)
+        if self.nm > 1:
+            order = np.argsort(fm, axis=1)
+            fs = np.take_along_axis(fm, order, 1)
+            mid = np.sqrt(fs[:, 1:] * fs[:, :-1])
+            lo_s = np.concatenate([np.zeros((fm.shape[0], 1)), mid], 1)
+            hi_s = np.concatenate([mid, np.full((fm.shape[0], 1), np.inf)], 1)
+            inv = np.argsort(order, axis=1)
+            lo = np.maximum(lo, np.take_along_axis(lo_s, inv, 1))
+            hi = np.minimum(hi, np.take_along_axis(hi_s, inv, 1))
+        return lo, hi
+
+
+# ------------------------------------------------------------ batch margins
+@dataclass
+class BatchMargins:
+    """Classified margins for ``nc`` cases (arrays ``[nc]`` / ``[nc, nm]``).
+
+    ``inf`` means "no such crossing" (an unlimited margin).  Frequencies in Hz.
+    """
+
+    nc: int
+    crossings: Crossings
+    modes: ModeSet
+    criteria: Criteria
+    aero_gain_margin_db: np.ndarray
+    aero_frequency_hz: np.ndarray
+    rigid_gain_margin_db: np.ndarray
+    rigid_gm_frequency_hz: np.ndarray
+    rigid_phase_margin_deg: np.ndarray
+    rigid_pm_frequency_hz: np.ndarray
+    delay_margin_s: np.ndarray
+    delay_frequency_hz: np.ndarray
+    mode_peak_gain_db: np.ndarray
+    mode_peak_frequency_hz: np.ndarray
+    mode_peak_phase_deg: np.ndarray
+    mode_phase_margin_deg: np.ndarray
+    mode_gain_increase_db: np.ndarray
+    mode_gain_reduction_db: np.ndarray
+    encirclements_ccw: np.ndarray
+    incomplete: np.ndarray
+
+    @property
+    def mode_phase_stabilized(self) -> np.ndarray:
+        """True where a mode's peak reaches 0 dB (it must then be phase-stabilized)."""
+        return self.mode_peak_gain_db >= 0.0
+
+    def mode_required(self) -> tuple[np.ndarray, np.ndarray]:
+        g = np.array([self.criteria.for_kind(k)[0] for k in self.modes.kinds])
+        p = np.array([self.criteria.for_kind(k)[1] for k in self.modes.kinds])
+        return g, p
+
+    def mode_margin(self) -> np.ndarray:
+        """Per mode, its margin minus the required one (>= 0 passes): attenuation
+        below 0 dB for gain-stabilized modes, degrees for phase-stabilized ones."""
+        g, p = self.mode_required()
+        return np.where(self.mode_phase_stabilized, self.mode_phase_margin_deg - p,
+                        -self.mode_peak_gain_db - g)
+
+    def margin_slack(self) -> dict[str, np.ndarray]:
+        """Per classified margin, value minus requirement ``[nc]`` (>= 0 passes)."""
+        c = self.criteria
+        out = {
+            "aero_gain_margin": self.aero_gain_margin_db - c.aero_gain_margin_db,
+            "rigid_gain_margin": self.rigid_gain_margin_db - c.rigid_gain_margin_db,
+            "rigid_phase_margin": self.rigid_phase_margin_deg - c.rigid_phase_margin_deg,
+            "delay_margin": self.delay_margin_s - c.delay_margin_s,
+        }
+        mm = self.mode_margin()
+        for k, name in enumerate(self.modes.names):
+            out[name] = mm[:, k]
+        return out
+
+    def case(self, i: int) -> MarginResult:
+        """The margins of one case as a :class:`MarginResult`."""
+        return MarginResult.from_batch(self, i)
+
+
+def compute_margins(frequency_hz, L, evaluate: Evaluator | None, modes: ModeSet, criteria: Criteria, *,
+                    L_dc=None, L_nyquist=None, nyquist_hz=None, continuous_time: bool = False) -> BatchMargins:
+    """Find every crossing of ``L [nc, nf]`` and classify it (see the module docstring).
+
+    ``modes`` gives each case's lightly damped modes; crossings in a mode's band
+    belong to it, the rest to the rigid body: gain-reduction phase crossovers give
+    the aero gain margin, gain-increase ones the rigid gain margin, gain crossovers
+    the rigid phase margin; the delay margin is over all gain crossovers.  A mode
+    whose peak reaches 0 dB is phase-stabilized (its margin: the smallest distance
+    of its gain crossovers to a critical line), otherwise gain-stabilized (margin:
+    its peak below 0 dB).
+    """
+    f = np.atleast_2d(np.asarray(frequency_hz, float))
+    L = np.atleast_2d(np.asarray(L, complex))
+    nc, nf = L.shape
+    if evaluate is None:
+        evaluate = _interpolating_evaluator(f, L)
+    def per_case(a):
+        a = np.asarray(a, float)
+        return np.broadcast_to(a.reshape((-1, modes.nm) if a.size else (1, 0)), (nc, modes.nm))
+    modes = ModeSet(modes.names, modes.kinds, per_case(modes.frequency_hz), per_case(modes.damping_ratio))
+    cr = find_crossings(f, L, evaluate, L_dc=L_dc, L_nyquist=L_nyquist, nyquist_hz=nyquist_hz)
+    lo, hi = modes.bands(criteria.mode_band_fraction)
+    lo = np.broadcast_to(lo, (nc, modes.nm))
+    hi = np.broadcast_to(hi, (nc, modes.nm))
+    gainx, phasex = cr.kind == 0, cr.kind == 1
+
+    # mode peaks: grid maximum inside each band, refined by golden section on the model
+    nm = modes.nm
+    pk_db = np.full((nc, nm), -np.inf)
+    pk_f = np.full((nc, nm), np.nan)
+    pk_ph = np.full((nc, nm), np.nan)
+    pm_mode = np.full((nc, nm), np.inf)
+    gi_mode = np.full((nc, nm), np.inf)
+    gr_mode = np.full((nc, nm), np.inf)
+    if nm:
+        mag = np.abs(L)
+        ph = continuous_phase_deg(L)
+        inband = (f[:, None, :] >= lo[:, :, None]) & (f[:, None, :] <= hi[:, :, None])     # [nc, nm, nf]
+        j = np.argmax(np.where(inband, mag[:, None, :], -1.0), axis=-1)                     # [nc, nm]
+        has = inband.any(-1)
+        rows = np.repeat(np.arange(nc), nm)
+        jj = j.ravel()
+        a = np.maximum(f[rows, np.maximum(jj - 1, 0)], lo.ravel())      # search inside the band only
+        b = np.minimum(f[rows, np.minimum(jj + 1, nf - 1)], hi.ravel())
+        b = np.maximum(a, b)
+        fpk = _golden_max(lambda ff: np.abs(evaluate(rows, ff)), a, b)
+        Lpk = evaluate(rows, fpk)
+        better = np.abs(Lpk) >= mag[rows, jj]
+        fpk = np.where(better, fpk, f[rows, jj])
+        Lpk = np.where(better, Lpk, L[rows, jj])
+        # a maximum at a band edge (a neighbour's skirt) is taken exactly at the edge, not on the grid
+        for edge in (lo, hi):
+            fe = np.clip(edge.ravel(), f[rows, 0], f[rows, -1])
+            Le = evaluate(rows, fe)
+            take = np.abs(Le) > np.abs(Lpk)
+            fpk, Lpk = np.where(take, fe, fpk), np.where(take, Le, Lpk)
+            if take.any():        # the grid point next to the edge carries the continuous phase
+                near = np.minimum(np.sum(f[rows[take]] < fe[take, None], axis=1), nf - 1)
+                jj = jj.copy()
+                jj[take] = near
+        pk_db = np.where(has, 20 * np.log10(np.abs(Lpk) + 1e-300).reshape(nc, nm), -np.inf)
+        pk_f = np.where(has, fpk.reshape(nc, nm), np.nan)
+        pk_ph = np.where(has, (ph[rows, jj] + np.degrees(np.angle(Lpk / L[rows, jj]))).reshape(nc, nm), np.nan)
+    region, lobe_pm = _assign_regions(cr, nc, lo, hi, pk_f, pk_db, criteria.mode_lobe_factor)
+    cr.region = region
+    rigid = region < 0
+    red = phasex & rigid & (cr.gain_db > 0)
+    inc = phasex & rigid & (cr.gain_db <= 0)
+    aero, ia = _group_min(cr.case[red], cr.gain_db[red], nc)
+    rgm, ig = _group_min(cr.case[inc], -cr.gain_db[inc], nc)
+    rpm, ip = _group_min(cr.case[gainx & rigid], cr.phase_margin_deg[gainx & rigid], nc)
+    dm, idm = _group_min(cr.case[gainx], cr.delay_margin_s[gainx], nc)
+
+    def freq_of(idx, mask):
+        fsel = cr.frequency_hz[mask]
+        return np.where(idx >= 0, fsel[np.maximum(idx, 0)] if fsel.size else np.nan, np.nan)
+
+    if nm:
+        for k in range(nm):
+            mk = region == k
+            g = mk & gainx
+            v, _ = _group_min(cr.case[g], np.abs(cr.phase_margin_deg[g]), nc)
+            pm_mode[:, k] = np.minimum(v, lobe_pm[:, k])
+            g = mk & phasex & (cr.gain_db <= 0)
+            gi_mode[:, k], _ = _group_min(cr.case[g], -cr.gain_db[g], nc)
+            g = mk & phasex & (cr.gain_db > 0)
+            gr_mode[:, k], _ = _group_min(cr.case[g], cr.gain_db[g], nc)
+    incomplete = np.zeros(nc, bool)
+    if continuous_time:
+        incomplete = np.abs(L[:, -1]) >= 1.0
+    return BatchMargins(
+        nc, cr, modes, criteria, aero, freq_of(ia, red), rgm, freq_of(ig, inc), rpm, freq_of(ip, gainx & rigid),
+        dm, freq_of(idm, gainx), pk_db, pk_f, pk_ph, pm_mode, gi_mode, gr_mode, encirclements_ccw(cr, nc),
+        incomplete)
+
+
+def _assign_regions(cr: Crossings, nc: int, band_lo, band_hi, pk_f, pk_db, lobe_factor: float) -> np.ndarray:
+    """The mode (index) each crossing belongs to, -1 for the rigid body.
+
+    A mode whose peak reaches 0 dB owns its *lobe*: everything between the
+    nearest gain crossovers below and above its peak (at most ``lobe_factor``
+    away in frequency).  A mode below 0 dB owns its band.  A crossing claimed by
+    several modes goes to the one whose peak is nearest (log-frequency).
+    """
+    nm = pk_f.shape[1]
+    region = np.full(cr.case.size, -1)
+    lobe_pm = np.full((nc, nm), np.inf)
+    if nm == 0 or cr.case.size == 0:
+        return region, lobe_pm
+    logf = np.log(np.maximum(cr.frequency_hz, 1e-300))
+    lmin, lmax = logf.min() - 1.0, logf.max() + 1.0
+
+    def key(case, lf):
+        return case + (np.clip(lf, lmin, lmax) - lmin) / (lmax - lmin + 1.0)
+    g = cr.kind == 0
+    gkey, gcase, gf, gpm = key(cr.case[g], logf[g]), cr.case[g], cr.frequency_hz[g], cr.phase_margin_deg[g]
+    cases = np.arange(nc)
+    lo = np.array(band_lo, float)
+    hi = np.array(band_hi, float)
+    for k in range(nm):
+        fp = pk_f[:, k]
+        ok = np.isfinite(fp) & (pk_db[:, k] >= 0)
+        j = np.searchsorted(gkey, key(cases, np.log(np.where(ok, fp, 1.0))))
+        below = (j >= 1) & (gcase[np.maximum(j - 1, 0)] == cases) if gf.size else np.zeros(nc, bool)
+        above = (j < gf.size) & (gcase[np.minimum(j, gf.size - 1)] == cases) if gf.size else np.zeros(nc, bool)
+        f_lo = np.where(below, gf[np.maximum(j - 1, 0)] if gf.size else 0.0, 0.0)
+        f_hi = np.where(above, gf[np.minimum(j, gf.size - 1)] if gf.size else np.inf, np.inf)
+        lo[:, k] = np.where(ok, np.maximum(f_lo, fp / lobe_factor), lo[:, k])
+        hi[:, k] = np.where(ok, np.minimum(f_hi, fp * lobe_factor), hi[:, k])
+        if gf.size:   # the lobe's bracketing gain crossovers set the mode's phase margin
+            pm_lo = np.where(below & (f_lo >= fp / lobe_factor), np.abs(gpm[np.maximum(j - 1, 0)]), np.inf)
+            pm_hi = np.where(above & (f_hi <= fp * lobe_factor), np.abs(gpm[np.minimum(j, gf.size - 1)]), np.inf)
+            lobe_pm[:, k] = np.where(ok, np.minimum(pm_lo, pm_hi), np.inf)
+    inside = (cr.frequency_hz[:, None] >= lo[cr.case]) & (cr.frequency_hz[:, None] <= hi[cr.case])
+    dist = np.where(inside, np.abs(logf[:, None] - np.log(np.where(np.isfinite(pk_f), pk_f, 1.0))[cr.case]), np.inf)
+    best = np.argmin(dist, axis=1)
+    return np.where(np.isfinite(dist[np.arange(dist.shape[0]), best]), best, -1), lobe_pm
+
+
+def _golden_max(fun, a, b, iters: int = 40):
+    """Vectorized golden-section search for the maximum of ``fun`` on ``[a, b]`` (in log-frequency)."""
+    lo, hi = np.log(a), np.log(b)
+    r = (np.sqrt(5) - 1) / 2
+    x1, x2 = hi - r * (hi - lo), lo + r * (hi - lo)
+    f1, f2 = fun(np.exp(x1)), fun(np.exp(x2))
+    for _ in range(iters):
+        left = f1 > f2                       # the maximum lies in [lo, x2]
+        hi = np.where(left, x2, hi)
+        lo = np.where(left, lo, x1)
+        x1n = np.where(left, hi - r * (hi - lo), x2)
+        x2n = np.where(left, x1, lo + r * (hi - lo))
+        fe = fun(np.exp(np.where(left, x1n, x2n)))
+        f1, f2 = np.where(left, fe, f2), np.where(left, f1, fe)
+        x1, x2 = x1n, x2n
+    return np.exp(0.5 * (lo + hi))
+
+
+# ----------------------------------------------------------- single result
+def _num(x):
+    x = float(x)
+    return None if not math.isfinite(x) else x
+
+
+@dataclass
+class MarginResult:
+    """The classified margins of one loop, with every crossing.
+
+    ``stability`` holds the closed-loop verdict (eigenvalues of the sampled-data
+    closed loop and the Nyquist count); ``info`` free-form context (vehicle,
+    flight time, sample time, filters).  Saves itself as JSON (:meth:`to_json`)
+    and prints a table (:meth:`table`).
+    """
+
+    crossings: list[dict]
+    margins: dict
+    modes: list[dict]
+    criteria: Criteria
+    encirclements_ccw: int
+    stability: dict = field(default_factory=dict)
+    info: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_batch(cls, bm: BatchMargins, i: int) -> MarginResult:
+        cr = bm.crossings.take(bm.crossings.case == i)
+        names = bm.modes.names
+        rows = []
+        for k in range(cr.case.size):
+            region = "rigid" if cr.region[k] < 0 else names[cr.region[k]]
+            if cr.kind[k] == 1:
+                rows.append({"type": "gain_margin", "frequency_hz": float(cr.frequency_hz[k]),
+                             "value": float(cr.gain_margin_db[k]), "unit": "dB", "region": region,
+                             "phase_deg": float(cr.phase_deg[k])})
+            else:
+                rows.append({"type": "phase_margin", "frequency_hz": float(cr.frequency_hz[k]),
+                             "value": float(cr.phase_margin_deg[k]), "unit": "deg", "region": region,
+                             "phase_deg": float(cr.phase_deg[k]),
+                             "delay_margin_s": _num(cr.delay_margin_s[k])})
+        c = bm.criteria
+        slack = bm.margin_slack()
+
+        def entry(value, freq, unit, required, key):
+            return {"value": _num(value), "unit": unit, "frequency_hz": _num(freq), "required": required,
+                    "passed": bool(slack[key][i] >= 0)}
+
+        margins = {
+            "aero_gain_margin": entry(bm.aero_gain_margin_db[i], bm.aero_frequency_hz[i], "dB",
+                                      c.aero_gain_margin_db, "aero_gain_margin"),
+            "rigid_gain_margin": entry(bm.rigid_gain_margin_db[i], bm.rigid_gm_frequency_hz[i], "dB",
+                                       c.rigid_gain_margin_db, "rigid_gain_margin"),
+            "rigid_phase_margin": entry(bm.rigid_phase_margin_deg[i], bm.rigid_pm_frequency_hz[i], "deg",
+                                        c.rigid_phase_margin_deg, "rigid_phase_margin"),
+            "delay_margin": entry(bm.delay_margin_s[i], bm.delay_frequency_hz[i], "s", c.delay_margin_s,
+                                  "delay_margin"),
+        }
+        modes = []
+        greq, preq = bm.mode_required()
+        mode_slack = bm.mode_margin()[i]
+        for k, name in enumerate(names):
+            phase_stab = bool(bm.mode_phase_stabilized[i, k])
+            modes.append({
+                "name": name, "kind": bm.modes.kinds[k],
+                "frequency_hz": _num(bm.modes.frequency_hz[i, k]),
+                "damping_ratio": _num(bm.modes.damping_ratio[i, k]),
+                "peak_gain_db": _num(bm.mode_peak_gain_db[i, k]),
+                "peak_frequency_hz": _num(bm.mode_peak_frequency_hz[i, k]),
+                "peak_phase_deg": _num(bm.mode_peak_phase_deg[i, k]),
+                "stabilization": "phase" if phase_stab else "gain",
+                "margin": _num(bm.mode_phase_margin_deg[i, k] if phase_stab else -bm.mode_peak_gain_db[i, k]),
+                "unit": "deg" if phase_stab else "dB",
+                "required": float(preq[k] if phase_stab else greq[k]),
+                "passed": bool(mode_slack[k] >= 0),
+                "gain_increase_margin_db": _num(bm.mode_gain_increase_db[i, k]),
+                "gain_reduction_margin_db": _num(bm.mode_gain_reduction_db[i, k]),
+            })
+        return cls(rows, margins, modes, bm.criteria, int(bm.encirclements_ccw[i]),
+                   info={"incomplete_band": bool(bm.incomplete[i])})
+
+    @property
+    def closed_loop_stable(self) -> bool | None:
+        return self.stability.get("closed_loop_stable")
+
+    @property
+    def passed(self) -> bool:
+        ok = all(m["passed"] for m in self.margins.values()) and all(m["passed"] for m in self.modes)
+        return bool(ok and self.closed_loop_stable is not False)
+
+    def to_dict(self) -> dict:
+        return {
+            "format": "workbench-lv-margins", "version": 1,
+            **self.info,
+            "closed_loop_stable": self.closed_loop_stable,
+            "passed": self.passed,
+            "stability": self.stability,
+            "margins": self.margins,
+            "modes": self.modes,
+            "crossings": self.crossings,
+            "nyquist_encirclements_ccw": self.encirclements_ccw,
+            "criteria": asdict(self.criteria),
+        }
+
+    def to_json(self, path) -> None:
+        """Write :meth:`to_dict` as JSON, atomically."""
+        atomic_write_text(path, json.dumps(self.to_dict(), indent=2, allow_nan=False) + "\n")
+
+    def table(self) -> str:
+        """A plain-text margin table for the terminal."""
+        def fmt(v, unit):
+            if v is None:
+                return "none (unlimited)"
+            return f"{v:8.4f} s" if unit == "s" else f"{v:8.2f} {unit}"
+
+        def hz(v):
+            return "" if v is None else f"at {v:8.4f} Hz"
+        out = []
+        title = " ".join(str(self.info.get(k, "")) for k in ("vehicle", "flight_time") if self.info.get(k))
+        if title:
+            out.append(title)
+        st = self.stability
+        if st:
+            out.append(f"closed loop: {'STABLE' if st.get('closed_loop_stable') else 'UNSTABLE'}"
+                       f" (eigenvalues: {st.get('closed_loop_unstable_poles')} unstable; Nyquist: "
+                       f"P = {st.get('open_loop_unstable_poles')}, ccw encirclements = {self.encirclements_ccw}, "
+                       f"Z = {st.get('nyquist_unstable_poles')})")
+        out.append(f"{'margin':24s} {'value':>16s} {'':14s} {'required':>10s}  result")
+        for k, m in self.margins.items():
+            out.append(f"{k:24s} {fmt(m['value'], m['unit']):>16s} {hz(m['frequency_hz']):14s} "
+                       f"{m['required']:10.4g}  {'pass' if m['passed'] else 'FAIL'}")
+        for m in self.modes:
+            label = f"{m['name']} ({m['stabilization']}-stab.)"
+            out.append(f"{label:24s} {fmt(m['margin'], m['unit']):>16s} {hz(m['peak_frequency_hz']):14s} "
+                       f"{m['required']:10.4g}  {'pass' if m['passed'] else 'FAIL'}   "
+                       f"peak {m['peak_gain_db']:.2f} dB, {m['peak_phase_deg']:.1f} deg")
+        out.append(f"crossings ({len(self.crossings)}):")
+        for c in self.crossings:
+            out.append(f"  {c['type']:13s} {c['value']:9.2f} {c['unit']:3s} at {c['frequency_hz']:9.4f} Hz "
+                       f"[{c['region']}]")
+        out.append(f"overall: {'PASS' if self.passed else 'FAIL'}")
+        return "\n".join(out)
+
+
+# ------------------------------------------------------------- conveniences
+def margins_from_response(response: FrequencyResponse, modes: ModeSet | None = None,
+                          criteria: Criteria | None = None, evaluate: Evaluator | None = None) -> MarginResult:
+    """Margins of a SISO :class:`FrequencyResponse` (e.g. measured data).
+
+    Without ``evaluate`` the crossings are refined by log-frequency interpolation
+    of the data, so the grid must resolve the loop.
+    """
+    if response.ny != 1 or response.nu != 1:
+        raise ValidationError(f"margins_from_response: needs a SISO response, got {response.ny}x{response.nu}")
+    response._need_phase("margins_from_response")
+    f = response.frequency_hz[None, :]
+    L = response.siso()[None, :]
+    modes = modes or ModeSet((), (), np.zeros((1, 0)), np.zeros((1, 0)))
+    bm = compute_margins(f, L, evaluate, modes, criteria or Criteria())
+    return bm.case(0)
+
+
+def nichols_data(frequency_hz, L) -> dict[str, np.ndarray]:
+    """Nichols-chart data of an open loop: ``frequency_hz``, ``gain_db`` and the
+    continuous ``phase_deg`` (unwrapped; the critical points are at 0 dB,
+    ``-180 + k 360`` deg)."""
+    L = np.asarray(L, complex)
+    return {"frequency_hz": np.asarray(frequency_hz, float), "gain_db": 20 * np.log10(np.abs(L) + 1e-300),
+            "phase_deg": continuous_phase_deg(L)}
