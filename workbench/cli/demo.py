@@ -20,9 +20,16 @@ def steps(out: Path) -> list[tuple[str, list[str]]]:
     """The demo's steps: (title, command-line arguments), writing under ``out``."""
     table1 = model_path("filters/seed000_table1.toml")
     fighter = data_path("generic_fighter_sct.h5")
+    booster = model_path("vehicles/large_booster_seed000.toml")
     return [
+        ("Seed-000-like booster at max-q, margins without bending filter (Eq. 7)",
+         ["margins", str(booster), "--time", "max_q", "--json", str(out / "booster_margins_unfiltered.json"),
+          "--save-response", str(out / "booster_open_loop_unfiltered.h5")]),
         ("Seed 000 Table 1 bending filter (z-plane goal attainment)",
          ["design-filter", str(table1), "-o", str(out / "bending_filter")]),
+        ("Seed-000-like booster at max-q with the Table 1 filter on the rate gyro path",
+         ["margins", str(booster), "--time", "max_q", "--filters", f"rate={out / 'bending_filter' / 'filter.json'}",
+          "--json", str(out / "booster_margins_table1_filter.json")]),
         ("Generic fighter SCT margins without notch filters (seed 001 Eq. 1-2)",
          ["sct", "margins", str(fighter), "--json", str(out / "sct_margins_unfiltered.json"),
           "--csv", str(out / "sct_margins_unfiltered.csv")]),
