@@ -13,7 +13,7 @@ pass Table 1 (by ``workbench.requirements.evaluate``) and their best stop-band
 levels, then the wall time of the whole default design (``design_filter`` with its
 default starts and workers).
 
-    PYTHONPATH=. python benchmarks/bench_filter_design.py [--starts N] [--seed S]
+    PYTHONPATH=. python benchmarks/bench_filter_design.py [--starts N] [--seed S] [--repeat R]
 """
 
 from __future__ import annotations
@@ -66,39 +66,50 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--starts", type=int, default=12)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="time every start this many times (interleaved designer / plain) and take medians")
+    ap.add_argument("--design-repeat", type=int, default=3, help="runs of the whole default design (median)")
     args = ap.parse_args()
     req = read_requirements(TABLE1)
     s = ga.design_settings(req, starts=args.starts, seed=args.seed)
     problem = ga.GoalAttainmentProblem(req, s)
     starts = ga.starting_points(req, s)
-    rows = {"designer": [], "plain SLSQP + FD": []}
+    names = ("designer", "plain SLSQP + FD")
+    times = {n: [[] for _ in starts] for n in names}
+    verdicts = {n: [None] * len(starts) for n in names}
     with ga._single_thread_blas():
-        for i, (kind, x0) in enumerate(starts):
-            t = time.process_time()
-            r = ga.solve_start(problem, x0, i, kind)
-            rows["designer"].append((time.process_time() - t, *verdict(req, r.x)))
-            t = time.process_time()
-            x = plain_slsqp(req, s, x0)
-            rows["plain SLSQP + FD"].append((time.process_time() - t, *verdict(req, x)))
-    print(f"Table 1, order {s.order}, {len(starts)} starts (seed {args.seed}), CPU time per start, one thread")
-    print(f"{'method':<18} {'median s':>9} {'passing':>8} {'best 1.9-15 Hz':>15} {'best 1.9-2.28 Hz':>17}")
+        for _ in range(args.repeat):
+            for i, (kind, x0) in enumerate(starts):
+                t = time.process_time()
+                r = ga.solve_start(problem, x0, i, kind)
+                times["designer"][i].append(time.process_time() - t)
+                verdicts["designer"][i] = verdict(req, r.x)
+                t = time.process_time()
+                x = plain_slsqp(req, s, x0)
+                times["plain SLSQP + FD"][i].append(time.process_time() - t)
+                verdicts["plain SLSQP + FD"][i] = verdict(req, x)
+    print(f"Table 1, order {s.order}, {len(starts)} starts (seed {args.seed}), CPU time per start "
+          f"(median of {args.repeat} runs each), one thread")
+    print(f"{'method':<18} {'median s':>9} {'passing':>8} {'best 1.9-15 Hz':>15} {'best 1.9-2.28 Hz':>17} "
+          f"{'s per passing start':>20}")
     med = {}
-    for name, rs in rows.items():
-        t = np.array([r[0] for r in rs])
-        ok = [r for r in rs if r[1]]
+    for name in names:
+        t = np.array([np.median(v) for v in times[name]])
+        ok = [v for v in verdicts[name] if v[0]]
         med[name] = float(np.median(t))
-        b15 = min((r[2] for r in ok), default=float("nan"))
-        b2 = min((r[3] for r in ok), default=float("nan"))
-        print(f"{name:<18} {med[name]:>9.3f} {len(ok):>5}/{len(rs):<2} {b15:>12.2f} dB {b2:>14.2f} dB")
-    print(f"speed-up per start (median): {med['plain SLSQP + FD'] / med['designer']:.1f}x")
-    for name, rs in rows.items():
-        n_ok = sum(r[1] for r in rs)
-        total = sum(r[0] for r in rs)
-        print(f"{name:<18} CPU seconds per PASSING start: " + (f"{total / n_ok:.3f}" if n_ok else "inf (none passed)"))
-    t = time.perf_counter()
-    result = ga.design_filter(req)
-    wall = time.perf_counter() - t
-    print(f"whole default design (starts {result.settings.starts}, workers 2): {wall:.2f} s wall, "
+        b15 = min((v[1] for v in ok), default=float("nan"))
+        b2 = min((v[2] for v in ok), default=float("nan"))
+        per_pass = f"{t.sum() / len(ok):.3f}" if ok else "inf (none)"
+        print(f"{name:<18} {med[name]:>9.3f} {len(ok):>5}/{len(starts):<2} {b15:>12.2f} dB {b2:>14.2f} dB "
+              f"{per_pass:>20}")
+    print(f"speed-up per start (median; target >= 10x): {med['plain SLSQP + FD'] / med['designer']:.2f}x")
+    walls = []
+    for _ in range(args.design_repeat):
+        t = time.perf_counter()
+        result = ga.design_filter(req)
+        walls.append(time.perf_counter() - t)
+    print(f"whole default design (starts {result.settings.starts}, workers 2), median of {len(walls)}: "
+          f"{np.median(walls):.2f} s wall (runs {', '.join(f'{w:.2f}' for w in walls)}; target < 5 s), "
           f"passed {result.passed}, float32 {result.passed_float32}, "
           f"1.9-15 Hz {result.worst_gain_db((1.9, 15.0)):.2f} dB, "
           f"1.9-2.28 Hz {result.worst_gain_db((1.9, 2.28)):.2f} dB")

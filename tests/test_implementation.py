@@ -104,3 +104,21 @@ def test_word_length_report_direct_form_is_the_fragile_one(ellip8):
     def slack(item):
         return item.get("min_slack", -np.inf) if item["stable"] else -np.inf
     assert slack(rep["biquads"]["fixed_16bit"]) > slack(rep["direct"]["fixed_16bit"])
+
+
+def test_internal_peak_gain_matches_a_direct_evaluation(ellip8):
+    """The cached pair responses give the same internal peak as multiplying freqz of the
+    unit-DC quadratics on the peak grid, for a few arrangements."""
+    zu, pu, _, _, _ = ellip8
+    w = np.pi * np.geomspace(1e-4, 0.999, 1024)
+    for arr in list(impl._arrangements(4, 2))[:5] + list(impl._arrangements(4, 1))[:5]:
+        acc = np.ones(w.size, complex)
+        worst = 1.0
+        for sec in arr.sections[:-1]:
+            for i, j in sec:
+                zq = np.poly([zu[i], np.conj(zu[i])]).real
+                pq = np.poly([pu[j], np.conj(pu[j])]).real
+                _, h = scipy.signal.freqz(zq / zq.sum() * pq.sum(), pq, worN=w)
+                acc = acc * h
+            worst = max(worst, float(np.max(np.abs(acc))))
+        assert impl.internal_peak_gains(zu, pu, 0.02, arr) == pytest.approx(worst, rel=1e-9)

@@ -98,3 +98,22 @@ def test_sector_bounds_keep_margin_from_unit_circle():
         zplane.SectorBounds((0.5, 0.999), (0.1, 3.0), (0.3, 0.99), (0.01, 2.0), 0.01)
     with pytest.raises(ValidationError):
         zplane.SectorBounds((0.5, 0.99), (0.0, 3.0), (0.3, 0.99), (0.01, 2.0), 0.01)
+
+
+def test_cached_pair_index_cannot_be_corrupted(rng):
+    x = _random_x(rng, 3)
+    d1 = zplane.separation(x).copy()
+    i, _ = zplane._pair_index(3)
+    with pytest.raises(ValueError):
+        i[0] = 2                      # shared by every call: read-only
+    np.testing.assert_array_equal(zplane.separation(x), d1)
+
+
+def test_gain_and_phase_paths_are_independent(rng):
+    # the gain-only and phase-only evaluations agree with the complex response
+    x = _random_x(rng, 4)
+    w = np.geomspace(1e-3, 3.1, 500)
+    h = zplane.response(x, w)
+    np.testing.assert_allclose(zplane.gain_db_and_gradient(x, w)[0], 20 * np.log10(np.abs(h)), atol=1e-9)
+    ph = zplane.phase_deg_and_gradient(x, w)[0]
+    np.testing.assert_allclose(np.exp(1j * np.radians(ph)), h / np.abs(h), atol=1e-9)

@@ -27,6 +27,7 @@ Only coefficient quantization is modelled, not arithmetic round-off noise.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from dataclasses import dataclass
@@ -122,17 +123,27 @@ def pair_polynomials(zero_upper, pole_upper) -> tuple[np.ndarray, np.ndarray]:
     return quad(z), quad(p)
 
 
-def _quad_response(quads: np.ndarray, omega: np.ndarray) -> np.ndarray:
-    """Responses ``[k, nf]`` of quadratics normalized to 1 at DC (z = 1)."""
-    zinv = np.exp(-1j * omega)
-    v = np.stack([np.ones_like(zinv), zinv, zinv**2], axis=0)         # [3, nf]
-    h = quads @ v
-    return h / quads.sum(axis=1)[:, None]
+@functools.lru_cache(maxsize=1)
+def _peak_grid_cached() -> tuple[np.ndarray, np.ndarray]:
+    w = np.pi * np.geomspace(1e-4, 0.999, _PEAK_GRID)
+    vand = np.exp(-1j * w)[None, :] ** np.arange(2 * 8 + 1)[:, None]     # z^-m up to degree 16
+    w.flags.writeable = False
+    vand.flags.writeable = False
+    return w, vand
 
 
 def _peak_grid(sample_time_s: float) -> np.ndarray:
-    """Log grid from 1e-4 Nyquist to just below Nyquist (rad), for peak-gain estimates."""
-    return np.pi * np.geomspace(1e-4, 0.999, _PEAK_GRID)
+    """Log grid from 1e-4 Nyquist to just below Nyquist (rad), for peak-gain estimates
+    (in z-plane angle, so the same for every sample time)."""
+    return _peak_grid_cached()[0]
+
+
+def _powers(degree: int) -> np.ndarray:
+    """``z^-m`` ``[degree + 1, nf]`` on the peak grid (computed once)."""
+    w, vand = _peak_grid_cached()
+    if degree < vand.shape[0]:
+        return vand[:degree + 1]
+    return np.exp(-1j * w)[None, :] ** np.arange(degree + 1)[:, None]
 
 
 @dataclass(frozen=True)
@@ -171,11 +182,10 @@ def sections_for(zero_upper, pole_upper, gain: float, sample_time_s: float,
         num = np.array([1.0])
         den = np.array([1.0])
         for i, j in sec:
-            num = np.polymul(num, zq[i])
-            den = np.polymul(den, pq[j])
+            num = np.convolve(num, zq[i])
+            den = np.convolve(den, pq[j])
         num_dc = num / num.sum() * den.sum()          # unit DC gain
-        zinv = np.exp(-1j * w)
-        vand = zinv[None, :] ** np.arange(num.size)[:, None]
+        vand = _powers(num.size - 1)
         h = (num_dc @ vand) / (den @ vand)
         acc = acc * h
         if m < n - 1:
@@ -195,15 +205,25 @@ def sections_for(zero_upper, pole_upper, gain: float, sample_time_s: float,
 def internal_peak_gains(zero_upper, pole_upper, sample_time_s: float, arrangement: Arrangement) -> float:
     """Worst peak gain from the input to an intermediate output BEFORE scaling (unit DC
     sections): the quantity pairing and ordering keep small."""
+    return _internal_peak(_pair_responses(zero_upper, pole_upper), arrangement)
+
+
+def _pair_responses(zero_upper, pole_upper) -> np.ndarray:
+    """``H_zi / H_pj`` ``[k, k, nf]`` of every (zero pair, pole pair) on the peak grid,
+    each quadratic normalized to 1 at DC (computed once per arrangement search)."""
     zq, pq = pair_polynomials(zero_upper, pole_upper)
-    w = _peak_grid(sample_time_s)
-    hz = _quad_response(zq, w)
-    hp = _quad_response(pq, w)
-    acc = np.ones(w.size, complex)
+    vand = _powers(2)
+    hz = (zq @ vand) / zq.sum(axis=1)[:, None]
+    hp = (pq @ vand) / pq.sum(axis=1)[:, None]
+    return hz[:, None, :] / hp[None, :, :]
+
+
+def _internal_peak(ratio: np.ndarray, arrangement: Arrangement) -> float:
+    acc = np.ones(ratio.shape[-1], complex)
     worst = 1.0
     for sec in arrangement.sections[:-1]:
         for i, j in sec:
-            acc = acc * hz[i] / hp[j]
+            acc = acc * ratio[i, j]
         worst = max(worst, float(np.max(np.abs(acc))))
     return worst
 
@@ -237,10 +257,11 @@ def arrange(zero_upper, pole_upper, gain: float, sample_time_s: float, pairs_per
     if k == 0:
         raise ValidationError("arrange: no pairs")
     cands = []
+    ratio = _pair_responses(zero_upper, pole_upper)
     for n, arr in enumerate(_arrangements(k, pairs_per_section)):
         if n >= max_candidates:
             break
-        cands.append((internal_peak_gains(zero_upper, pole_upper, sample_time_s, arr), arr))
+        cands.append((_internal_peak(ratio, arr), arr))
     cands.sort(key=lambda c: c[0])
     best = None
     for peak, arr in cands[:score_top]:

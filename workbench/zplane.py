@@ -35,6 +35,7 @@ benchmarks can call this module in tight loops.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -124,8 +125,12 @@ def response(x, omega_rad) -> np.ndarray:
     return k0 * np.prod((e - zeros[None, :]) / (e - poles[None, :]), axis=1)
 
 
-def _pair_terms(r, th, w, need_grad: bool):
-    """Per-pair gain (dB) and phase (rad) contributions ``[nf, k]`` and their r/th derivatives."""
+def _pair_terms(r, th, w, which: str, need_grad: bool):
+    """Per-pair gain (dB) or phase (rad) contributions ``[nf, k]`` and their r/th derivatives.
+
+    Only the quantity asked for (``which`` = ``"gain"`` | ``"phase"``) is computed: the
+    designer evaluates gains at many more points than phases.
+    """
     wm = w[:, None] - th[None, :]       # w - th  (psi1 = th - w = -wm)
     wp = w[:, None] + th[None, :]       # w + th  (psi2 = -th - w = -wp)
     r2 = r[None, :]
@@ -135,39 +140,39 @@ def _pair_terms(r, th, w, need_grad: bool):
     d2 = 1.0 - 2.0 * r2 * cp + r2**2
     c0, s0 = np.cos(th), np.sin(th)
     d0 = 1.0 - 2.0 * r * c0 + r**2
-    gain = DB_PER_NEPER_SQ * (np.log(d1) + np.log(d2) - 2.0 * np.log(d0)[None, :])
+    if which == "gain":
+        value = DB_PER_NEPER_SQ * (np.log(d1) + np.log(d2) - 2.0 * np.log(d0)[None, :])
+        if not need_grad:
+            return value, None
+        g_r = DB_PER_NEPER_SQ * ((2.0 * r2 - 2.0 * cm) / d1 + (2.0 * r2 - 2.0 * cp) / d2
+                                 - (2.0 * (2.0 * r - 2.0 * c0) / d0)[None, :])
+        g_th = DB_PER_NEPER_SQ * ((-2.0 * r2 * sm) / d1 + (2.0 * r2 * sp) / d2
+                                  - (2.0 * (2.0 * r * s0) / d0)[None, :])
+        return value, (g_r, g_th)
     # b(psi) with psi1 = -wm: atan2(r sin wm, 1 - r cos wm); psi2 = -wp likewise.
-    phase = np.arctan2(r2 * sm, 1.0 - r2 * cm) + np.arctan2(r2 * sp, 1.0 - r2 * cp)
+    value = np.arctan2(r2 * sm, 1.0 - r2 * cm) + np.arctan2(r2 * sp, 1.0 - r2 * cp)
     if not need_grad:
-        return gain, phase, None
-    g_r = DB_PER_NEPER_SQ * ((2.0 * r2 - 2.0 * cm) / d1 + (2.0 * r2 - 2.0 * cp) / d2
-                             - (2.0 * (2.0 * r - 2.0 * c0) / d0)[None, :])
-    g_th = DB_PER_NEPER_SQ * ((-2.0 * r2 * sm) / d1 + (2.0 * r2 * sp) / d2
-                              - (2.0 * (2.0 * r * s0) / d0)[None, :])
+        return value, None
     # db/dr = -sin(psi)/D, db/dpsi = (r^2 - r cos psi)/D; dpsi1/dth = +1, dpsi2/dth = -1.
     p_r = sm / d1 + sp / d2
     p_th = (r2**2 - r2 * cm) / d1 - (r2**2 - r2 * cp) / d2
-    return gain, phase, (g_r, g_th, p_r, p_th)
+    return value, (p_r, p_th)
 
 
 def _assemble(x, omega_rad, which: str, need_grad: bool):
     rz, tz, rp, tp = unpack(x)
     w = np.atleast_1d(np.asarray(omega_rad, float))
-    gz, pz, dz = _pair_terms(rz, tz, w, need_grad)
-    gp, pp, dp = _pair_terms(rp, tp, w, need_grad)
-    if which == "gain":
-        value = gz.sum(axis=1) - gp.sum(axis=1)
-    else:
-        value = np.degrees(pz.sum(axis=1) - pp.sum(axis=1))
+    vz, dz = _pair_terms(rz, tz, w, which, need_grad)
+    vp, dp = _pair_terms(rp, tp, w, which, need_grad)
+    value = vz.sum(axis=1) - vp.sum(axis=1)
+    s = 1.0 if which == "gain" else 180.0 / np.pi
+    if which == "phase":
+        value = np.degrees(value)
     if not need_grad:
         return value, None
     k = rz.size
     jac = np.empty((w.size, k, 4))
-    if which == "gain":
-        jac[:, :, 0], jac[:, :, 1], jac[:, :, 2], jac[:, :, 3] = dz[0], dz[1], -dp[0], -dp[1]
-    else:
-        s = 180.0 / np.pi
-        jac[:, :, 0], jac[:, :, 1], jac[:, :, 2], jac[:, :, 3] = s * dz[2], s * dz[3], -s * dp[2], -s * dp[3]
+    jac[:, :, 0], jac[:, :, 1], jac[:, :, 2], jac[:, :, 3] = s * dz[0], s * dz[1], -s * dp[0], -s * dp[1]
     return value, jac.reshape(w.size, 4 * k)
 
 
@@ -210,9 +215,13 @@ def phase_deg_and_gradient(x, omega_rad) -> tuple[np.ndarray, np.ndarray]:
 
 
 # ---------------------------------------------------- Eq. 5 separation
+@functools.lru_cache(maxsize=32)
 def _pair_index(k: int):
     i, j = np.meshgrid(np.arange(k), np.arange(k), indexing="ij")
-    return i.ravel(), j.ravel()
+    i, j = i.ravel(), j.ravel()
+    i.flags.writeable = False
+    j.flags.writeable = False
+    return i, j
 
 
 def separation(x) -> np.ndarray:
