@@ -6,11 +6,13 @@ no frequency is skipped as "already meets the margin").  Baseline, in the same
 run: the cvxpy GP (``gp=True``, Clarabel) compiled ONCE with Parameters and
 re-solved frequency by frequency -- timed on an evenly spaced subset and
 scaled to 1,000 (said so in the output).  Prints the time of each, the ratio,
-and the largest difference of the optimum on the subset (target 0.01 dB).
-A second line times the whole envelope of data/generic_fighter_sct.h5 when it
-is present.
+and the largest difference of the optimum on the subset (target 0.01 dB).  The
+fast solver's time is the median of ``--repeat`` runs (the machines are shared
+and noisy).  When data/generic_fighter_sct.h5 is present, two more lines: its
+whole weighted envelope (median) and its minimax allocation (batched solves,
+certified gap, time).
 
-    PYTHONPATH=. python benchmarks/bench_envelopes.py [--subset 40]
+    PYTHONPATH=. python benchmarks/bench_envelopes.py [--subset 40] [--repeat 5]
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from workbench.envelope_minimax import minimax_dual
 from workbench.envelopes import EnvelopeProblem, GPModel, solve_weighted
 from workbench.sct_hdf5 import SCTData, read_sct
 
@@ -45,9 +48,20 @@ def synthetic(nf=1000, seed=0, ny=5, nu=3, nc=5, modes=10, gain=0.3) -> SCTData:
                    title="benchmark", structural_band_hz=(4.0, 80.0))
 
 
+def _median_time(fn, repeat):
+    """Median wall time of ``fn()`` over ``repeat`` runs, and the last result."""
+    times, out = [], None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times)), times, out
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--subset", type=int, default=40, help="frequencies solved by the cvxpy baseline")
+    ap.add_argument("--repeat", type=int, default=5, help="runs of the fast solver (median reported)")
     ns = ap.parse_args()
     pb = EnvelopeProblem.from_sct(synthetic())
     nb = pb.sensor_gain.shape[0]
@@ -55,9 +69,7 @@ def main():
     print(f"problem: {pb.n_sensors} sensors x {len(pb.actuators)} actuators x {len(pb.configurations)} "
           f"configurations, {nb} in-band frequencies")
 
-    t0 = time.perf_counter()
-    x_fast, feas = solve_weighted(pb, w, "fast")
-    t_fast = time.perf_counter() - t0
+    t_fast, times, (x_fast, feas) = _median_time(lambda: solve_weighted(pb, w, "fast"), ns.repeat)
     constrained = int(np.sum(np.any(x_fast < 0, axis=1)))
 
     idx = np.linspace(0, nb - 1, ns.subset).round().astype(int)
@@ -77,8 +89,9 @@ def main():
     ok = np.array([s.startswith("optimal") for s in status])
     diff_db = np.max(np.abs(x_fast[idx[ok]] - x_ref[ok])) * DB
     t_base = t_per * nb
-    print(f"fast batched solver (primal-dual, all {nb} frequencies at once): {t_fast:.3f} s "
-          f"({constrained} frequencies needed attenuation, all feasible: {bool(feas.all())})")
+    print(f"fast batched solver (primal-dual, all {nb} frequencies at once): median {t_fast:.3f} s of "
+          f"{ns.repeat} runs [{', '.join(f'{t:.3f}' for t in times)}] ({constrained} frequencies needed "
+          f"attenuation, all feasible: {bool(feas.all())})")
     print(f"cvxpy + Clarabel, compiled once ({t_compile:.2f} s to build), re-solved per frequency: "
           f"{1e3 * t_per:.1f} ms a frequency on {idx.size} frequencies, scaled to {nb}: {t_base:.1f} s")
     print(f"ratio (baseline / fast): {t_base / t_fast:.1f}x")
@@ -88,10 +101,15 @@ def main():
     fighter = Path(__file__).resolve().parents[1] / "data" / "generic_fighter_sct.h5"
     if fighter.exists():
         pf = EnvelopeProblem.from_sct(read_sct(fighter))
-        t0 = time.perf_counter()
-        solve_weighted(pf, w, "fast")
+        t_f, _, _ = _median_time(lambda: solve_weighted(pf, w, "fast"), ns.repeat)
         print(f"generic fighter ({pf.sensor_gain.shape[0]} in-band frequencies, {len(pf.configurations)} "
-              f"configurations): whole envelope {time.perf_counter() - t0:.3f} s")
+              f"configurations): whole envelope median {t_f:.3f} s")
+        t0 = time.perf_counter()
+        mm = minimax_dual(pf, tol_deg=0.005)
+        t_mm = time.perf_counter() - t0
+        print(f"generic fighter minimax (Newton on the dual): {mm.iterations} batched solves, largest lag "
+              f"{mm.upper_deg:.4f} deg, certified gap {mm.gap_deg:.1e} deg, {t_mm:.2f} s "
+              f"({t_mm / t_f:.1f} weighted envelopes)")
 
 
 if __name__ == "__main__":

@@ -5,10 +5,12 @@ import numpy as np
 import pytest
 
 from workbench import loops
+from workbench.envelope_bound import LoopConstraints, mmatrix_inverse
+from workbench.envelope_minimax import minimax_dual
+from workbench.envelope_solver import _barrier_path, solve_fast
 from workbench.envelopes import (
     EnvelopeProblem,
     GPModel,
-    _Barrier,
     loop_gain_bounds,
     minimax_cvxpy,
     minimax_envelopes,
@@ -67,7 +69,7 @@ def test_eliminated_form_equals_schur_formula_and_part_a(problem, rng):
     """The fast solver's constraint ln R_ii (R = (I - M)^-1) is the seed's bound: b_i = 1 - 1/R_ii."""
     nb = problem.sensor_gain.shape[0]
     g = np.exp(rng.uniform(-4, -1, (nb, problem.n_sensors)))
-    h, _, _ = _Barrier(problem).constraints(np.log(g), order=0)          # ln R_ii - ln(1/(1 - limit))
+    h = LoopConstraints(problem).values(np.log(g))                    # ln R_ii - ln(1/(1 - limit))
     b_fast = 1 - 1 / (np.exp(h) / (1 - problem.limit))
     sb, ab = loop_gain_bounds(problem, g)
     nc, ny = problem.sensor_gain.shape[1], problem.n_sensors
@@ -99,6 +101,43 @@ def test_bound_holds_for_every_filter_phase(rng):
         assert np.all(ta <= np.moveaxis(ab, 1, 0) * (1 + 1e-9))
 
 
+def test_mmatrix_inverse_matches_linalg_and_flags_exactly_the_m_matrices(rng):
+    """Unpivoted batch-last Gauss-Jordan = numpy's inverse; ok <=> nonsingular M-matrix (eigenvalue test)."""
+    for n in (1, 3, 5):
+        m = rng.uniform(0, 1, (400, n, n)) * rng.uniform(0.2, 4.0, (400, 1, 1)) / n
+        a = np.eye(n) - m                                                   # Z-matrices, some not M-matrices
+        r, ok = mmatrix_inverse(a.reshape(20, 20, n, n))
+        r, ok = r.reshape(400, n, n), ok.reshape(400)
+        m_matrix = np.min(np.linalg.eigvals(a).real, axis=1) > 1e-9         # brute force: Re(eig) > 0
+        assert 0.1 < m_matrix.mean() < 0.9
+        assert np.array_equal(ok, m_matrix)
+        assert np.allclose(r[ok], np.linalg.inv(a[ok]), rtol=1e-10, atol=1e-12)
+        assert np.all(r[ok] >= -1e-15)
+
+
+def test_gradients_and_aggregated_hessian_equal_finite_differences(problem, rng):
+    """grad h (analytic) vs central differences of h; the aggregated Hessian vs differences of the gradient."""
+    bound = LoopConstraints(problem)
+    nb = problem.sensor_gain.shape[0]
+    x = rng.uniform(-3, -1, (nb, problem.n_sensors))
+    st = bound.evaluate(x)
+    rows = np.flatnonzero(np.all(np.isfinite(st.h), axis=1))[:12]
+    assert rows.size >= 6
+    x, st = x[rows], st.take(rows)
+    lam = rng.uniform(0.1, 2.0, st.h.shape)
+    wt = rng.uniform(0.1, 2.0, st.h.shape)
+    hess = bound.hessian(st, lam, wt)
+    eps = 1e-5
+    for j in range(problem.n_sensors):
+        e = np.zeros_like(x)
+        e[:, j] = eps
+        up, dn = bound.evaluate(x + e, rows), bound.evaluate(x - e, rows)
+        assert np.allclose((up.h - dn.h) / (2 * eps), st.grad[..., j], rtol=1e-6, atol=1e-8)
+        col = np.einsum("kl,kli->ki", lam, up.grad - dn.grad) / (2 * eps)
+        col += np.einsum("kl,kli,kl->ki", wt, st.grad, st.grad[..., j])
+        assert np.allclose(col, hess[:, :, j], rtol=1e-5, atol=1e-7)
+
+
 # --------------------------------------------------------- the two solvers
 def test_fast_solver_matches_cvxpy_clarabel(problem):
     """Independent formulations (eliminated auxiliaries + primal-dual vs cvxpy GP + Clarabel) to 0.01 dB."""
@@ -108,6 +147,36 @@ def test_fast_solver_matches_cvxpy_clarabel(problem):
         xc, fc = solve_weighted(problem, w, "cvxpy", index=idx)
         assert ff.all() and fc.all()
         assert np.max(np.abs(xf - xc)) * DB < 0.01
+
+
+def test_barrier_path_and_primal_dual_agree_and_give_the_same_sensitivity(problem):
+    """The fallback (path-following barrier) and the primal-dual method: same optimum, same KKT Hessian."""
+    nb = problem.sensor_gain.shape[0]
+    cost = -np.broadcast_to(np.array([1.0, 0.5, 0.8, 0.2, 1.0]), (nb, 5))
+    sol = solve_fast(problem, cost)
+    bound = LoopConstraints(problem)
+    x0, _ = bound.start()
+    idx = sol.solved[::7]
+    xb, hb, _ = _barrier_path(bound, cost / sol.scale[:, None], x0, idx, 1e-9)
+    assert np.max(np.abs(xb - sol.x[idx])) * DB < 1e-4
+    pos = np.searchsorted(sol.solved, idx)
+    hp = sol.kkt_hessian[pos]
+    # compare the sensitivities H^-1 (the huge curvature of active constraints drops out)
+    assert np.allclose(np.linalg.inv(hb), np.linalg.inv(hp), atol=2e-3 * np.abs(np.linalg.inv(hp)).max())
+
+
+def test_kkt_hessian_predicts_how_the_optimum_moves(problem):
+    """dx* = -H^-1 dc (perturbed KKT conditions) against a re-solve with perturbed weights."""
+    nb = problem.sensor_gain.shape[0]
+    w = np.array([1.0, 0.6, 0.8, 0.3, 0.9])
+    dw = 2e-3 * np.array([0.0, 1.0, -1.0, 0.5, -0.5])
+    a = solve_fast(problem, -np.broadcast_to(w, (nb, 5)))
+    b = solve_fast(problem, -np.broadcast_to(w + dw, (nb, 5)))
+    moved = b.x[a.solved] - a.x[a.solved]
+    predicted = np.linalg.solve(a.kkt_hessian, np.broadcast_to(dw / a.scale[a.solved, None], moved.shape)[..., None])
+    predicted = predicted[..., 0]
+    assert np.abs(moved).max() > 1e-4                                     # the optimum did move
+    assert np.linalg.norm(moved - predicted) < 0.1 * np.linalg.norm(moved)
 
 
 def test_gp_model_is_compiled_once_and_reused(problem):
@@ -195,6 +264,19 @@ def test_minimax_beats_the_heuristics_and_equals_its_weighted_allocation(problem
     # the minimax equalises the lags of the paths it weights
     support = mm.weights > 0.01
     assert np.ptp(mm.phase_lag_deg[support]) < 0.02
+
+
+def test_minimax_newton_brackets_the_optimum_and_converges_in_few_solves(problem):
+    """Every iterate's dual value is below every iterate's largest lag (weak duality); few batched solves."""
+    res = minimax_dual(problem, tol_deg=1e-4, max_iter=40)
+    uppers = np.array([u for u, _ in res.history])
+    lowers = np.array([lo for _, lo in res.history])
+    assert lowers.max() <= uppers.min() + 1e-9
+    assert res.gap_deg <= 1e-4 and res.iterations <= 20
+    assert res.upper_deg == pytest.approx(uppers.min()) and res.lower_deg == pytest.approx(lowers.max())
+    # at the certified optimum the lags of the weighted paths are equal (complementary slackness)
+    lags = np.degrees(-(problem.band_kernel @ res.x))
+    assert np.all(lags[res.weights > 0.01] >= res.upper_deg - 2e-3)
 
 
 @pytest.mark.slow
