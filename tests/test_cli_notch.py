@@ -1,0 +1,103 @@
+"""``workbench notch``: outputs, exit codes (0 met, 1 not met, 2 bad input)."""
+
+import argparse
+import json
+
+import h5py
+import numpy as np
+import pytest
+
+from workbench.cli import main as cli_main
+from workbench.cli import notch
+from workbench.errors import WorkbenchError
+from workbench.filter_json import read_filter
+from workbench.sct_hdf5 import SCTData, write_sct
+
+GRID = np.geomspace(0.1, 100.0, 500)
+
+
+def run_cli(argv):
+    """Through the console entry point when ``notch`` is registered, else the same dispatch here."""
+    if "notch" in cli_main.COMMAND_MODULES:
+        return cli_main.main(argv)
+    parser = argparse.ArgumentParser(prog="workbench")
+    notch.add_parser(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except WorkbenchError as exc:
+        print(f"workbench: error: {exc}")
+        return exc.exit_code
+
+
+@pytest.fixture
+def data_file(tmp_path):
+    s = 2j * np.pi * GRID
+    plant = {}
+    for name, f0 in (("a", 12.5), ("b", 11.5)):
+        w0 = 2 * np.pi * f0
+        plant[name] = (0.06 * w0 ** 2 / (s ** 2 + 2 * 0.02 * w0 * s + w0 ** 2))[:, None, None]
+    data = SCTData(GRID, ("de",), ("q",), plant, np.ones((GRID.size, 1, 1), complex), title="siso",
+                   structural_band_hz=(4.0, 60.0))
+    return write_sct(data, tmp_path / "siso.h5")
+
+
+def _envelope_file(path, gain_db):
+    with h5py.File(path, "w") as h5:
+        h5.attrs["format"] = "workbench-envelopes"
+        h5.attrs["version"] = 1
+        h5.attrs["crossover_hz"] = 1.0
+        h5.create_dataset("frequency_hz", data=GRID)
+        h5.create_dataset("outputs", data=np.array(["q"], dtype=object), dtype=h5py.string_dtype("utf-8"))
+        h5.create_dataset("max_gain_db", data=np.asarray(gain_db, float)[:, None])
+        h5.create_dataset("phase_lag_deg", data=np.zeros(1))
+    return path
+
+
+def test_notch_writes_filters_study_margins_and_figures(data_file, tmp_path, capsys):
+    out = tmp_path / "out"
+    rc = run_cli(["notch", str(data_file), "-o", str(out), "--sections", "auto", "--max-sections", "2",
+                  "--starts", "1"])
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    flt = read_filter(out / "filters" / "q.json")
+    assert flt.domain == "z" and flt.sample_time_s == pytest.approx(1 / 80)
+    assert flt.metadata["design"]["bode_limit_deg"] > 0
+    for name in ("notch_summary.csv", "notch_summary.json", "section_study.csv", "section_study.txt",
+                 "margins_exact.json", "margins_bound.csv", "fig3_filters.png", "fig4_sections_q.png",
+                 "fig5_margins.png", "fig6_phase_lag.png", "envelopes/envelopes.h5"):
+        assert (out / name).exists(), name
+    margins = json.loads((out / "margins_exact.json").read_text())
+    assert margins["passed"] and all(r["margin_db"] >= 8.0 for r in margins["loops"])
+    assert len((out / "section_study.csv").read_text().splitlines()) == 3
+    assert "Phase lag (deg)" in text
+
+
+def test_notch_with_envelopes_file_and_unmeetable_envelope(data_file, tmp_path, capsys):
+    deep = np.where((GRID >= 4.0) & (GRID <= 40.0), -40.0, 0.0)
+    env = _envelope_file(tmp_path / "env.h5", deep)
+    out = tmp_path / "out"
+    rc = run_cli(["notch", str(data_file), "--envelopes", str(env), "--sections", "1", "--starts", "1",
+                  "--sample-rate-hz", "0", "--no-figures", "-o", str(out)])
+    text = capsys.readouterr().out
+    assert rc == 1
+    assert "cannot be met with 1 sections" in text
+    assert (out / "filters" / "q.json").exists()              # the best result is still written
+    summary = json.loads((out / "notch_summary.json").read_text())
+    assert summary["feasible"] is False and summary["paths"][0]["max_violation_db"] > 1.0
+
+
+def test_notch_bad_input_exit_2(data_file, tmp_path, capsys):
+    rc = run_cli(["notch", str(data_file), "--weights", "1,1", "-o", str(tmp_path / "o")])
+    assert rc == 2
+    cap = capsys.readouterr()
+    assert "--weights" in cap.out + cap.err
+    rc = run_cli(["notch", str(tmp_path / "missing.h5"), "-o", str(tmp_path / "o")])
+    assert rc == 2
+    other = _envelope_file(tmp_path / "env.h5", np.zeros(GRID.size))
+    with h5py.File(other, "a") as h5:
+        del h5["outputs"]
+        h5.create_dataset("outputs", data=np.array(["p"], dtype=object), dtype=h5py.string_dtype("utf-8"))
+    rc = run_cli(["notch", str(data_file), "--envelopes", str(other), "-o", str(tmp_path / "o")])
+    assert rc == 2
+    assert not (tmp_path / "o").exists()

@@ -1,0 +1,167 @@
+"""``workbench notch``: section-level notch filters for every sensor path (seed 001, III.B-C).
+
+``workbench notch DATA.h5 [--envelopes ENV.h5] [--sections N|auto] [--sample-rate-hz 80]
+[--analog-above-hz 30] [--weights 1,1,1,1,1] -o OUT`` designs each path's cascade
+of notch sections against its attenuation envelope (read from ``ENV.h5``, or
+computed from DATA.h5 with the weights), runs the number-of-sections study,
+recomputes every margin with the designed filters and writes into ``OUT``
+(atomically, as a whole):
+
+* ``filters/<output>.json`` -- filter JSON per sensor path;
+* ``notch_summary.csv`` / ``.json`` -- per path lag, Bode limit, worst envelope violation;
+* ``section_study.csv`` / ``.txt`` -- lag against N (seed 001 Fig. 6 data);
+* ``margins_exact.{json,csv}``, ``margins_bound.{json,csv}`` -- the margin check;
+* ``fig3_filters.png``, ``fig4_sections_<output>.png``, ``fig5_margins.png``, ``fig6_phase_lag.png``;
+* ``envelopes/`` -- the envelopes, when computed here.
+
+Exit 0 only when every envelope is met and every margin holds with the designed
+filters (exact where the data is complex), 1 otherwise, 2 on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .._files import atomic_directory
+from ..errors import InputFileError
+from ..loops import DEFAULT_REQUIRED_MARGIN_DB
+from ..notch_design import NotchSpec, path_envelopes
+from ..sct_hdf5 import read_sct
+from ..section_study import section_study, verify_margins
+
+
+def _sections(text: str):
+    if text == "auto":
+        return "auto"
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer or 'auto', got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer or 'auto', got {text!r}")
+    return n
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("notch", help="design notch filters per sensor path and verify the margins",
+                       description="Seed 001 Step 2: per sensor path, a cascade of second-order notch sections "
+                                   "(digital Tustin at the sample rate, analog above --analog-above-hz) with the "
+                                   "least phase lag at the crossover that stays below the attenuation envelope; "
+                                   "the number-of-sections study; margins recomputed with the filters. "
+                                   "Exit 0 all envelopes and margins met, 1 not, 2 bad input.")
+    p.add_argument("data", type=Path, metavar="DATA.h5", help="SCT data set with /controller")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="OUT", help="output folder (replaced whole)")
+    p.add_argument("--envelopes", type=Path, metavar="ENV.h5",
+                   help="attenuation envelopes (workbench envelopes.h5); default: computed from DATA.h5")
+    p.add_argument("--sections", type=_sections, default="auto", metavar="N|auto",
+                   help="sections per path, or 'auto': study N = 1..--max-sections and apply the rule")
+    p.add_argument("--max-sections", type=int, default=8, metavar="N", help="largest N of the study (default 8)")
+    p.add_argument("--min-improvement-deg", type=float, default=0.1, metavar="DEG",
+                   help="rule: stop adding sections when one more gains less than this (default 0.1 deg)")
+    p.add_argument("--sample-rate-hz", type=float, default=80.0, metavar="HZ",
+                   help="flight computer sample rate for digital sections (default 80); 0 = analog only")
+    p.add_argument("--analog-above-hz", type=float, default=30.0, metavar="HZ",
+                   help="sections placed at or above this frequency are analog (default 30)")
+    p.add_argument("--weights", nargs="+", metavar="W",
+                   help="envelope weights per sensor path, e.g. 1,1,1,1,1 (default all ones)")
+    p.add_argument("--required-db", type=float, default=DEFAULT_REQUIRED_MARGIN_DB, metavar="DB",
+                   help="required gain margin, dB (default 8, MIL-F-9490D)")
+    p.add_argument("--crossover-hz", type=float, default=1.0, metavar="HZ", help="rigid-body crossover (default 1)")
+    p.add_argument("--starts", type=int, default=3, metavar="K", help="starts per design (default 3)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.set_defaults(func=run)
+
+
+def _weights(items, outputs, where):
+    if not items:
+        return np.ones(len(outputs))
+    parts = [x for item in items for x in item.split(",") if x.strip()]
+    try:
+        w = np.array([float(x) for x in parts])
+    except ValueError:
+        raise InputFileError("--weights", "", f"must be numbers, got {' '.join(items)!r}") from None
+    if w.size != len(outputs) or not np.all(np.isfinite(w)) or np.any(w < 0) or not np.any(w > 0):
+        raise InputFileError("--weights", "", f"needs {len(outputs)} finite non-negative numbers (one per "
+                             f"output of {where}: {', '.join(outputs)}), not all zero; got {' '.join(items)!r}")
+    return w
+
+
+def _envelopes(args, data):
+    """The envelope set: read, or computed (seed 001 Step 1) with the weights."""
+    if args.envelopes is not None:
+        from ..envelopes import read_envelopes
+
+        env = read_envelopes(args.envelopes)
+        missing = [o for o in data.outputs if o not in env.outputs]
+        if missing:
+            raise InputFileError(args.envelopes, "/outputs", f"has no envelope for sensor(s) {missing} of {args.data}")
+        if args.weights:
+            print("note: --weights ignored, the envelopes are read from --envelopes", file=sys.stderr)
+        return env, False
+    from ..envelopes import EnvelopeProblem, weighted_envelopes
+
+    if data.controller is None:
+        raise InputFileError(args.data, "/controller", "missing; the envelopes and the margins need the control law")
+    w = _weights(args.weights, data.outputs, args.data)
+    problem = EnvelopeProblem.from_sct(data, margin_db=args.required_db, crossover_hz=args.crossover_hz,
+                                       path=args.data)
+    return weighted_envelopes(problem, w), True
+
+
+def run(args) -> int:
+    """Design, study, verify and write; returns the exit code."""
+    data = read_sct(args.data)
+    if data.controller is None:
+        raise InputFileError(args.data, "/controller", "missing; the margins need the control law")
+    if args.max_sections < 1:
+        raise InputFileError("--max-sections", "", f"must be >= 1, got {args.max_sections}")
+    if args.starts < 1:
+        raise InputFileError("--starts", "", f"must be >= 1, got {args.starts}")
+    env_set, computed = _envelopes(args, data)
+    spec = NotchSpec(crossover_hz=args.crossover_hz, sample_rate_hz=args.sample_rate_hz or None,
+                     analog_above_hz=args.analog_above_hz, n_starts=args.starts)
+    envs = path_envelopes(env_set, spec.crossover_hz, data.outputs)
+    n_max = args.max_sections if args.sections == "auto" else args.sections
+
+    def progress(path, d):
+        flag = "" if d.feasible else "  (envelope not met)"
+        print(f"  {path}: N = {d.n_sections}: lag {d.phase_lag_deg:.3f} deg (Bode {d.bode_limit_deg:.3f}){flag}",
+              flush=True)
+
+    print(f"designing {len(envs)} paths, N = 1..{n_max}")
+    study = section_study(envs, n_max, spec, min_improvement_deg=args.min_improvement_deg, progress=progress)
+    design = study.design_at(None if args.sections == "auto" else args.sections)
+    design.source = str(args.envelopes or args.data)
+    check = verify_margins(data, design.filters, args.required_db)
+
+    with atomic_directory(args.output) as tmp:
+        design.save(tmp)
+        study.save(tmp)
+        check.save(tmp)
+        if computed:
+            env_set.save(tmp / "envelopes")
+        if not args.no_figures:
+            from ..figures.notch import plot_filters_vs_envelopes, plot_margins, plot_phase_lag_study, plot_sections
+
+            by_name = {e.name: e for e in envs}
+            plot_filters_vs_envelopes(design, by_name, tmp / "fig3_filters.png")
+            for name, d in design.paths.items():
+                plot_sections(d, by_name[name], tmp / f"fig4_sections_{name}.png")
+            plot_margins(check, tmp / "fig5_margins.png")
+            plot_phase_lag_study(study, tmp / "fig6_phase_lag.png")
+
+    print()
+    print(study.table())
+    print()
+    print(design.table())
+    for d in design.paths.values():
+        if not d.feasible:
+            print(d.message())
+    print()
+    print(check.table())
+    print(f"\nwrote {args.output}/ (filters/<output>.json, notch_summary, section_study, margins, figures)")
+    return 0 if (design.feasible and check.passed) else 1

@@ -1,0 +1,202 @@
+"""The number-of-sections study and the margin verification (seed 001, sections III.B-C).
+
+Seed 001, III.C and Fig. 6: the lag a path's filter adds at the rigid-body
+crossover falls toward the Bode limit of its envelope as sections are added;
+"the number of filter sections required can be frozen when the addition of
+one more section does not improve the phase lag significantly".  Here:
+
+* :func:`section_study` designs every path with ``N = 1 ... max_sections``
+  sections, NESTED: the ``N`` design starts (among others) from the ``N - 1``
+  design plus one section, and is never worse than it (an inactive section is
+  the fallback), so the lag is non-increasing in ``N``;
+* :func:`choose_sections` is the rule: the smallest feasible ``N`` at which one
+  more section improves the lag by less than ``min_improvement_deg``;
+* :func:`verify_margins` recomputes every sensor and actuator margin with the
+  designed filters in the sensor paths (seed 001, Fig. 5), exact from complex
+  data and with the n-loop magnitude bound (Eqs. 1-2), via :mod:`workbench.loops`.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from ._files import atomic_write_text
+from .errors import ValidationError
+from .filters import Filter
+from .loops import DEFAULT_REQUIRED_MARGIN_DB, GainStabilizationResult, check_gain_stabilization
+from .notch_design import NotchDesign, NotchSpec, PathDesign, PathEnvelope, design_path, path_envelopes
+from .sct_hdf5 import SCTData
+
+__all__ = ["SectionStudy", "section_study", "choose_sections", "MarginCheck", "verify_margins"]
+
+
+def choose_sections(phase_lag_deg: Sequence[float], feasible: Sequence[bool] | None = None,
+                    min_improvement_deg: float = 0.1) -> int:
+    """The seed's rule (III.C): the smallest feasible ``N`` where ``lag(N) - lag(N+1) < min_improvement_deg``.
+
+    ``phase_lag_deg[k]`` is the lag with ``k + 1`` sections.  When every step still
+    improves by more, the largest ``N`` studied; when no ``N`` is feasible, the
+    largest ``N`` (the closest to feasible).
+    """
+    lags = [float(v) for v in phase_lag_deg]
+    if not lags:
+        raise ValidationError("choose_sections: no lags")
+    if not (math.isfinite(min_improvement_deg) and min_improvement_deg >= 0):
+        raise ValidationError(f"choose_sections: min_improvement_deg must be finite and >= 0, "
+                              f"got {min_improvement_deg}")
+    ok = [True] * len(lags) if feasible is None else [bool(v) for v in feasible]
+    for k in range(len(lags) - 1):
+        if ok[k] and ok[k + 1] and lags[k] - lags[k + 1] < min_improvement_deg:
+            return k + 1
+    return len(lags)
+
+
+@dataclass
+class SectionStudy:
+    """Designs with ``N = 1 ... max_sections`` per path (``designs[path][N - 1]``) and the chosen ``N``."""
+
+    designs: dict[str, list[PathDesign]]
+    spec: NotchSpec
+    min_improvement_deg: float = 0.1
+
+    @property
+    def max_sections(self) -> int:
+        return max(len(v) for v in self.designs.values())
+
+    @property
+    def chosen(self) -> dict[str, int]:
+        """Per path the ``N`` picked by :func:`choose_sections`."""
+        return {p: choose_sections([d.phase_lag_deg for d in ds], [d.feasible for d in ds], self.min_improvement_deg)
+                for p, ds in self.designs.items()}
+
+    def bode_limit_deg(self, path: str) -> float:
+        return self.designs[path][0].bode_limit_deg
+
+    def design_at(self, n_sections: int | Mapping[str, int] | None = None) -> NotchDesign:
+        """The :class:`NotchDesign` at one ``N`` for all paths, per-path ``N``, or (None) the chosen ones."""
+        pick = self.chosen if n_sections is None else n_sections
+        out = {}
+        for p, ds in self.designs.items():
+            n = pick[p] if isinstance(pick, Mapping) else int(pick)
+            if not 1 <= n <= len(ds):
+                raise ValidationError(f"design_at: path {p!r} was studied for N = 1..{len(ds)}, not {n}")
+            out[p] = ds[n - 1]
+        return NotchDesign(out, self.spec)
+
+    def rows(self) -> list[dict]:
+        chosen = self.chosen
+        out = []
+        for p, ds in self.designs.items():
+            for d in ds:
+                out.append({"path": p, "n_sections": d.n_sections, "phase_lag_deg": d.phase_lag_deg,
+                            "bode_limit_deg": d.bode_limit_deg, "excess_lag_deg": d.excess_lag_deg,
+                            "excess_percent": 100.0 * d.excess_lag_deg / d.bode_limit_deg if d.bode_limit_deg > 0
+                            else math.nan, "feasible": d.feasible, "max_violation_db": d.max_violation_db,
+                            "violation_frequency_hz": d.violation_frequency_hz,
+                            "inactive_sections": d.inactive_sections, "chosen": d.n_sections == chosen[p]})
+        return out
+
+    def to_csv(self) -> str:
+        rows = self.rows()
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        cols = list(rows[0]) if rows else []
+        w.writerow(cols)
+        for r in rows:
+            w.writerow([f"{v:.6g}" if isinstance(v, float) else int(v) if isinstance(v, bool) else v
+                        for v in (r[c] for c in cols)])
+        return buf.getvalue()
+
+    def table(self) -> str:
+        paths = list(self.designs)
+        lines = [f"Phase lag (deg) at {self.spec.crossover_hz:g} Hz against the number of sections "
+                 f"(* chosen: next section gains < {self.min_improvement_deg:g} deg; ! envelope not met)",
+                 f"{'N':>3}" + "".join(f"{p:>11}" for p in paths)]
+        chosen = self.chosen
+        for n in range(1, self.max_sections + 1):
+            cells = []
+            for p in paths:
+                ds = self.designs[p]
+                if n > len(ds):
+                    cells.append(f"{'':>11}")
+                    continue
+                d = ds[n - 1]
+                mark = ("*" if chosen[p] == n else " ") + (" " if d.feasible else "!")
+                cells.append(f"{d.phase_lag_deg:>9.3f}{mark}")
+            lines.append(f"{n:>3}" + "".join(cells))
+        lines.append("Bode" + "".join(f"{self.bode_limit_deg(p):>10.3f} " for p in paths)[1:])
+        return "\n".join(lines)
+
+    def save(self, out_dir) -> list[Path]:
+        """Write ``section_study.csv`` and ``section_study.txt``."""
+        out = Path(out_dir)
+        atomic_write_text(out / "section_study.csv", self.to_csv())
+        atomic_write_text(out / "section_study.txt", self.table() + "\n")
+        return [out / "section_study.csv", out / "section_study.txt"]
+
+
+def section_study(envelopes, max_sections: int = 8, spec: NotchSpec | None = None, *,
+                  outputs: Sequence[str] | None = None, min_improvement_deg: float = 0.1,
+                  progress=None) -> SectionStudy:
+    """Design every path with ``N = 1 ... max_sections`` sections, nested (seed 001, Fig. 6).
+
+    ``envelopes``: an envelope set (``workbench.envelopes.EnvelopeResult``-like) or a
+    list of :class:`PathEnvelope`.  ``progress(path, design)`` is called after each
+    design (e.g. to print).
+    """
+    spec = spec or NotchSpec()
+    if not (isinstance(max_sections, int) and max_sections >= 1):
+        raise ValidationError(f"max_sections: must be an integer >= 1, got {max_sections!r}")
+    envs: list[PathEnvelope] = list(envelopes) if isinstance(envelopes, (list, tuple)) else \
+        path_envelopes(envelopes, spec.crossover_hz, outputs)
+    designs: dict[str, list[PathDesign]] = {}
+    for env in envs:
+        ds: list[PathDesign] = []
+        for n in range(1, max_sections + 1):
+            d = design_path(env, n, spec, warm=ds[-1] if ds else None)
+            ds.append(d)
+            if progress is not None:
+                progress(env.name, d)
+        designs[env.name] = ds
+    return SectionStudy(designs, spec, float(min_improvement_deg))
+
+
+@dataclass
+class MarginCheck:
+    """Every sensor and actuator margin with the designed filters: exact (complex data) and bound."""
+
+    exact: GainStabilizationResult
+    bound: GainStabilizationResult
+
+    @property
+    def passed(self) -> bool:
+        """Every loop meets the requirement by the exact computation (magnitude bound where only
+        magnitudes are known)."""
+        return self.exact.passed
+
+    def table(self) -> str:
+        return ("Exact broken-loop gains (complex data; bound where magnitude-only)\n" + self.exact.table()
+                + "\n\nMagnitude bound (seed 001 Eqs. 1-2, n loops)\n" + self.bound.table())
+
+    def save(self, out_dir) -> list[Path]:
+        """Write ``margins_exact.{json,csv}`` and ``margins_bound.{json,csv}``."""
+        out = Path(out_dir)
+        files = []
+        for name, res in (("exact", self.exact), ("bound", self.bound)):
+            files.append(res.save_json(out / f"margins_{name}.json"))
+            files.append(res.save_csv(out / f"margins_{name}.csv"))
+        return files
+
+
+def verify_margins(data: SCTData, filters: Mapping[str, Filter],
+                   required_margin_db: float = DEFAULT_REQUIRED_MARGIN_DB,
+                   band_hz: tuple[float, float] | None = None) -> MarginCheck:
+    """Recompute all margins with ``filters`` (sensor name -> Filter) in the sensor paths (Fig. 5)."""
+    exact = check_gain_stabilization(data, required_margin_db, band_hz, filters, "auto")
+    bound = check_gain_stabilization(data, required_margin_db, band_hz, filters, "bound")
+    return MarginCheck(exact, bound)
