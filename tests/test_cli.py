@@ -66,8 +66,9 @@ def test_export_c_writes_atomically(tmp_path):
 def test_demo_runs(tmp_path):
     res = run("demo", "-o", tmp_path / "demo")
     assert res.returncode == 0, res.stderr
-    assert (tmp_path / "demo" / "bending_filter" / "filter.json").is_file()
-    assert (tmp_path / "demo" / "envelopes" / "envelopes.h5").is_file()
+    for study in ("launch_vehicle_seed000", "aircraft_seed001"):
+        assert (tmp_path / "demo" / study / "report.html").is_file()
+        assert (tmp_path / "demo" / study / "report.pdf").is_file()
 
 
 def test_demo_failure_keeps_previous_report(tmp_path, monkeypatch):
@@ -82,4 +83,5 @@ def test_demo_failure_keeps_previous_report(tmp_path, monkeypatch):
     monkeypatch.setattr(demo, "steps", failing_steps)
     assert main(["demo", "-o", str(out)]) == 2
     assert [p.name for p in out.parent.iterdir()] == ["demo"]
+    assert [p.name for p in out.iterdir()] == ["previous.txt"]
     assert (out / "previous.txt").read_text() == "old"

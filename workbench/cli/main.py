@@ -16,7 +16,7 @@ from .. import __version__
 from ..errors import WorkbenchError
 
 # Capability modules, in pipeline order; each has add_parser(subparsers) and run(args).
-COMMAND_MODULES = ("check", "margins", "design_filter", "sct", "envelopes", "demo")
+COMMAND_MODULES = ("check", "margins", "design_filter", "sct", "envelopes", "notch", "run", "demo")
 
 
 def build_parser() -> argparse.ArgumentParser:

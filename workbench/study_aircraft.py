@@ -1,0 +1,434 @@
+"""The aircraft study (seed 001): from SCT data to notch filters and verified margins.
+
+Steps, each reported:
+
+1. the loop-at-a-time margins of the SCT data without notch filters (exact from
+   complex data, the n-loop magnitude bound of seed 001 Eq. 1-2 where only
+   magnitudes are known);
+2. optimal attenuation envelopes (Step 1 of seed 001) with constant weights
+   (III.A.1), variable weights (III.A.2) and the minimax allocation, and the
+   Bode limits table (seed 001 Table 1: the least lag at the crossover of every
+   path for each cost function);
+3. notch sections per sensor path (Step 2, III.B) designed to the chosen
+   envelopes, with the four conditions of III.B checked;
+4. every sensor and actuator margin recomputed with the filters (Fig. 5), exact
+   and by the bound;
+5. the number-of-sections study (III.C, Fig. 6): lag against ``N`` per path.
+
+Summary rows: every allocation's feasibility, every path's envelope and gain
+conditions, every margin with the filters (exact and bound).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from matplotlib.figure import Figure as MplFigure
+
+from .envelopes import (
+    EnvelopeProblem,
+    minimax_envelopes,
+    phase_table,
+    variable_weight_envelopes,
+    weighted_envelopes,
+)
+from .filters import Filter
+from .implementation import round_sections
+from .loops import check_gain_stabilization
+from .notch_design import NotchDesign, NotchSpec, design_path, path_envelopes
+from .report import Figure, InputFile, Paragraph, Report, Section, SummaryRow, Table, coefficient_table
+from .sct_hdf5 import read_sct
+from .section_study import SectionStudy, choose_sections, verify_margins
+
+__all__ = ["run_aircraft_study", "loop_margin_rows", "notch_condition_rows"]
+
+_ALLOCATIONS = ("weighted", "variable_weights", "minimax")
+_ALLOCATION_LABEL = {"weighted": "constant weights", "variable_weights": "variable weights", "minimax": "minimax"}
+
+
+# ------------------------------------------------------------------ summary rows
+def loop_margin_rows(result, prefix: str) -> list[SummaryRow]:
+    """One row per sensor and actuator loop of a :class:`~workbench.loops.GainStabilizationResult`."""
+    rows = []
+    for r in result.rows:
+        detail = r.method + ("" if r.status != "unproven" else
+                             f"; bound invalid at {len(r.invalid_frequency_hz)} band frequencies (unproven)")
+        rows.append(SummaryRow(f"{prefix}{r.point} loop {r.loop}", r.margin_db, "dB", r.required_margin_db,
+                               r.margin_db - r.required_margin_db, ">=",
+                               f"{r.frequency_hz:.4g} Hz, {r.configuration}", r.passed, detail))
+    return rows
+
+
+def notch_condition_rows(design: NotchDesign, prefix: str = "") -> list[SummaryRow]:
+    """Seed 001 III.B conditions of every path's filter: below the envelope (1), each section
+    below 10 dB (3), the cascade below 0.01 dB (4); met within the designer's tolerance."""
+    spec = design.spec
+    tol = spec.tolerance_db
+    rows = []
+    for p in design.paths.values():
+        v = p.condition_violations
+        rows.append(SummaryRow(f"{prefix}{p.name} filter above its envelope", p.max_violation_db, "dB", 0.0,
+                               -p.max_violation_db, "<=", f"{p.violation_frequency_hz:.4g} Hz",
+                               v["envelope"][0] <= tol, f"{p.n_sections} sections; tolerance {tol:g} dB", digits=3))
+        peak = float(np.max(p.section_peak_gain_db))
+        rows.append(SummaryRow(f"{prefix}{p.name} largest section gain", peak, "dB", spec.max_section_gain_db,
+                               spec.max_section_gain_db - peak, "<=",
+                               f"section {int(np.argmax(p.section_peak_gain_db)) + 1}",
+                               v["section"][0] <= tol, "bounce-back limit (condition 3)"))
+        rows.append(SummaryRow(f"{prefix}{p.name} cascade gain", p.max_gain_db, "dB", spec.max_gain_db,
+                               spec.max_gain_db - p.max_gain_db, "<=", "all frequencies",
+                               v["amplification"][0] <= tol, "no amplification (condition 4)", digits=3))
+    return rows
+
+
+# ------------------------------------------------------------------ figures
+def _db(x):
+    with np.errstate(divide="ignore"):
+        return 20 * np.log10(np.abs(x))
+
+
+def sct_figure(data, input_name: str):
+    """Seed 001 Fig. 1: responses from one input to every sensor, worst case over configurations."""
+    j = data.inputs.index(input_name)
+    f = data.frequency_hz
+    db = _db(np.stack([data.plant[c][:, :, j] for c in data.configurations]))
+    fig = MplFigure(figsize=(8, 4.6), layout="constrained")
+    ax = fig.subplots()
+    for i, out in enumerate(data.outputs):
+        ax.semilogx(f, db[:, :, i].max(axis=0), lw=1.2, label=f"{input_name} to {out}")
+    if data.structural_band_hz:
+        ax.axvspan(*data.structural_band_hz, color="0.92", zorder=0, label="structural band")
+    ax.set_xlabel("frequency, Hz")
+    ax.set_ylabel("magnitude, dB")
+    ax.set_title(f"Responses to {input_name}, worst case over {len(data.configurations)} configurations", fontsize=10)
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def envelopes_figure(results: dict):
+    """The envelopes of every allocation, one panel a sensor path (seed 001 Fig. 3, dashed)."""
+    first = next(iter(results.values()))
+    names = first.outputs
+    fig = MplFigure(figsize=(8, 1.7 * len(names) + 0.9), layout="constrained")
+    axes = fig.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
+    for ax, (j, name) in zip(axes, enumerate(names), strict=True):
+        for k, (key, res) in enumerate(results.items()):
+            ax.semilogx(res.frequency_hz, res.max_gain_db[:, j], "--", lw=1.0, color=f"C{k}",
+                        label=f"{_ALLOCATION_LABEL[key]} (lag {res.phase_lag_deg[j]:.2f} deg)")
+        ax.set_ylabel(f"{name}, dB")
+        ax.grid(True, which="both", lw=0.3)
+        ax.legend(fontsize=6, loc="lower left")
+    axes[-1].set_xlabel("frequency, Hz")
+    axes[0].set_title("Optimal attenuation envelopes (largest allowed sensor-filter gain)", fontsize=10)
+    return fig
+
+
+def _plot_grid(env, flt: Filter) -> np.ndarray:
+    f = env.frequency_hz
+    return np.unique(np.concatenate([np.geomspace(f[0], f[-1], 2000), f]))
+
+
+def filters_figure(design: NotchDesign, envs: dict):
+    """Seed 001 Fig. 3: each path's designed filter (solid) against its envelope (dashed)."""
+    names = list(design.paths)
+    fig = MplFigure(figsize=(8, 1.7 * len(names) + 0.9), layout="constrained")
+    axes = fig.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
+    for ax, name in zip(axes, names, strict=True):
+        p, env = design.paths[name], envs[name]
+        f = _plot_grid(env, p.filter)
+        ax.semilogx(env.frequency_hz, env.max_gain_db, "--", color="k", lw=1.0, label="envelope")
+        ax.semilogx(f, _db(p.filter.response(f)), lw=1.1, color="C0",
+                    label=f"{p.n_sections} sections, lag {p.phase_lag_deg:.2f} deg (Bode {p.bode_limit_deg:.2f})")
+        ax.set_ylabel(f"{name}, dB")
+        ax.set_ylim(max(-60.0, float(env.max_gain_db.min()) - 10), 3)
+        ax.grid(True, which="both", lw=0.3)
+        ax.legend(fontsize=6, loc="lower left")
+    axes[-1].set_xlabel("frequency, Hz")
+    axes[0].set_title("Notch filters against the attenuation envelopes", fontsize=10)
+    return fig
+
+
+def sections_figure(design: NotchDesign, envs: dict):
+    """Seed 001 Fig. 4: the gain of each individual section of every path (0 dB at low frequency)."""
+    names = list(design.paths)
+    fig = MplFigure(figsize=(8, 1.7 * len(names) + 0.9), layout="constrained")
+    axes = fig.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
+    for ax, name in zip(axes, names, strict=True):
+        p, env = design.paths[name], envs[name]
+        f = _plot_grid(env, p.filter)
+        for k, s in enumerate(p.filter.sections, 1):
+            ax.semilogx(f, _db(s.response(f)), lw=0.9, label=f"section {k} ({s.domain})")
+        ax.axhline(design.spec.max_section_gain_db, color="tab:red", lw=0.7, ls=":")
+        ax.set_ylabel(f"{name}, dB")
+        ax.grid(True, which="both", lw=0.3)
+        ax.legend(fontsize=6, ncols=4, loc="lower left")
+    axes[-1].set_xlabel("frequency, Hz")
+    axes[0].set_title("Individual notch sections (dotted: 10 dB bounce-back limit)", fontsize=10)
+    return fig
+
+
+def margins_figure(check, unfiltered):
+    """Seed 001 Fig. 5: broken-loop gain of every loop (worst configuration) with the filters,
+    exact (solid) and bound (dotted), and without filters (thin grey)."""
+    lo, hi = check.exact.band_hz
+    req = check.exact.required_margin_db
+    fig = MplFigure(figsize=(8, 7), layout="constrained")
+    axes = fig.subplots(2, 1, sharex=True)
+    for ax, point in zip(axes, ("sensor", "actuator"), strict=True):
+        g0 = next(x for x in unfiltered.gains if x.point == point)
+        db0 = np.where(g0.valid, g0.gain_db, np.nan).max(axis=0)
+        for i in range(db0.shape[1]):
+            ax.semilogx(g0.frequency_hz, db0[:, i], color="0.75", lw=0.5, label="no filters" if i == 0 else None)
+        for res, style, tag in ((check.exact, "-", "exact"), (check.bound, ":", "bound")):
+            g = next(x for x in res.gains if x.point == point)
+            db = np.where(g.valid, g.gain_db, np.nan).max(axis=0)
+            for i, loop in enumerate(g.loops):
+                ax.semilogx(g.frequency_hz, db[:, i], style, lw=1.0, color=f"C{i}", label=f"{loop} ({tag})")
+        ax.axhline(-req, color="r", lw=1.0, label=f"-{req:g} dB")
+        ax.axvspan(lo, hi, color="0.94", zorder=0)
+        ax.set_ylabel("broken-loop gain, dB")
+        ax.set_title(f"{point} loops with the notch filters (band {lo:g}-{hi:g} Hz shaded)", fontsize=9)
+        ax.set_ylim(-60, 15)
+        ax.grid(True, which="both", lw=0.3)
+        ax.legend(fontsize=6, ncols=4, loc="lower left")
+    axes[-1].set_xlabel("frequency, Hz")
+    return fig
+
+
+def section_study_figure(study: SectionStudy):
+    """Seed 001 Fig. 6: lag at the crossover against the number of sections, Bode limit dashed."""
+    fig = MplFigure(figsize=(7, 4.5), layout="constrained")
+    ax = fig.subplots()
+    chosen = study.chosen
+    for i, (name, ds) in enumerate(study.designs.items()):
+        n = [d.n_sections for d in ds]
+        lag = [d.phase_lag_deg for d in ds]
+        ax.plot(n, lag, "o-", color=f"C{i}", ms=4, label=name)
+        bad = [k for k, d in enumerate(ds) if not d.feasible]
+        if bad:
+            ax.plot([n[k] for k in bad], [lag[k] for k in bad], "x", color="k", ms=7)
+        ax.axhline(ds[0].bode_limit_deg, color=f"C{i}", ls="--", lw=0.8)
+        ax.plot([chosen[name]], [lag[chosen[name] - 1]], "s", mfc="none", color=f"C{i}", ms=10)
+    ax.set_xlabel("number of filter sections")
+    ax.set_ylabel(f"phase lag at {study.spec.crossover_hz:g} Hz, deg")
+    ax.set_title("Phase lag vs number of sections (dashed: Bode limit; square: rule's choice; x: not met)",
+                 fontsize=9)
+    ax.grid(True, lw=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+# ------------------------------------------------------------------ tables
+def _margin_table(result, label: str, caption: str) -> Table:
+    rows = [(r.point, r.loop, r.worst_gain_db, r.margin_db, r.required_margin_db, r.frequency_hz, r.configuration,
+             r.method, r.status.upper()) for r in result.rows]
+    return Table(("point", "loop", "worst gain, dB", "margin, dB", "required, dB", "at, Hz", "configuration",
+                  "method", "result"), rows, caption, label,
+                 (None, None, "+.2f", ".2f", ".3g", ".4g", None, None, None))
+
+
+def _phase_table(rows, outputs, label: str, caption: str) -> Table:
+    return Table(("cost function", "weights", *outputs),
+                 [(r.label, "[" + " ".join(f"{w:.3g}" for w in r.weights) + "]", *r.phase_lag_deg) for r in rows],
+                 caption, label, (None, None, *([".3f"] * len(outputs))))
+
+
+def _sections_table(design: NotchDesign) -> Table:
+    rows, groups = [], []
+    for p in design.paths.values():
+        groups.append(len(rows))
+        for k, prm in enumerate(p.parameters, 1):
+            rows.append((p.name if k == 1 else None, k, prm["domain"], prm["wn_hz"], prm["zn"], prm["wd_hz"],
+                         prm["zd"], float(p.section_peak_gain_db[k - 1])))
+    return Table(("path", "section", "domain", "wn, Hz", "zeta_n", "wd, Hz", "zeta_d", "peak gain, dB"), rows,
+                 "Notch sections (seed 001 section form; a digital section is the Tustin transform pre-warped at "
+                 "its own wn and wd).", "notch-sections", (None, None, None, ".5g", ".5g", ".5g", ".5g", ".3f"), groups)
+
+
+def _word_length_rows(design: NotchDesign, envs: dict):
+    """float32 rounding of every path's sections: response change, stability, envelope excess."""
+    rows = []
+    for name, p in design.paths.items():
+        env = envs[name]
+        f = _plot_grid(env, p.filter)
+        f32 = Filter(round_sections(list(p.filter.sections), "float32"))
+        d_db = float(np.max(np.abs(_db(f32.response(f)) - _db(p.filter.response(f)))))
+        dig = [s for s in f32.sections if s.domain == "z"]
+        rmax = max((float(np.max(np.abs(s.poles()))) for s in dig), default=float("nan"))
+        excess = float(np.max(_db(f32.response(env.frequency_hz)) - env.max_gain_db))
+        lag32 = -math.degrees(np.angle(f32.response(np.array([design.spec.crossover_hz]))[0]))
+        rows.append((name, p.n_sections, d_db, rmax, bool(f32.is_stable()), excess, lag32))
+    return rows
+
+
+# ------------------------------------------------------------------ the study
+def run_aircraft_study(study, progress):
+    """Run a ``kind = "aircraft"`` study; returns a :class:`workbench.study.StudyOutcome`."""
+    from .study import StudyOutcome
+
+    s = study.settings
+    data = read_sct(s.data)
+    band = s.band_hz or data.structural_band_hz
+    outputs = tuple(data.outputs)
+
+    progress.note("aircraft: margins without notch filters")
+    unfiltered = check_gain_stabilization(data, s.margin_db, band, None, "auto")
+
+    problem = EnvelopeProblem.from_sct(data, margin_db=s.margin_db, band_hz=band, crossover_hz=s.crossover_hz,
+                                       min_gain_db=s.min_gain_db, configurations=s.configurations, path=s.data)
+    weights = np.asarray(s.weights if s.weights is not None else np.ones(len(outputs)))
+    gains = None if s.variable_weight_gains is None else np.asarray(s.variable_weight_gains)
+    envelopes = {}
+    with progress.bar("aircraft: envelopes", 4) as bar:
+        envelopes["weighted"] = weighted_envelopes(problem, weights)
+        bar.advance()
+        envelopes["variable_weights"] = variable_weight_envelopes(problem, gains)
+        bar.advance()
+        envelopes["minimax"] = minimax_envelopes(problem)
+        bar.advance()
+        rows = None if s.table_rows is None else [np.asarray(r) for r in s.table_rows]
+        table = phase_table(problem, rows)
+        bar.advance()
+    for key in _ALLOCATIONS:
+        r = envelopes[key].table[-1]
+        table.append(type(r)(f"Study: {_ALLOCATION_LABEL[key]}", r.weights, r.phase_lag_deg))
+    chosen_env = envelopes[s.design_on]
+
+    spec = NotchSpec(crossover_hz=s.crossover_hz, sample_rate_hz=s.sample_rate_hz, analog_above_hz=s.analog_above_hz,
+                     n_starts=s.starts, seed=study.seed)
+    envs = {e.name: e for e in path_envelopes(chosen_env, spec.crossover_hz, outputs)}
+    study_designs = {}
+    with progress.bar(f"aircraft: number-of-sections study (N = 1..{s.max_sections})",
+                      len(s.study_paths) * s.max_sections) as bar:
+        for name in s.study_paths:
+            ds = []
+            for n in range(1, s.max_sections + 1):
+                ds.append(design_path(envs[name], n, spec, warm=ds[-1] if ds else None))
+                bar.advance()
+            study_designs[name] = ds
+    sstudy = SectionStudy(study_designs, spec, s.min_improvement_deg)
+    wanted = {}
+    for name in outputs:
+        n = s.sections[name] if isinstance(s.sections, dict) else s.sections
+        if n == "auto":
+            ds = study_designs[name]
+            n = choose_sections([d.phase_lag_deg for d in ds], [d.feasible for d in ds], s.min_improvement_deg)
+        wanted[name] = int(n)
+    paths = {}
+    extra = [n for n in outputs if not (n in study_designs and wanted[n] <= len(study_designs[n]))]
+    with progress.bar("aircraft: notch designs", max(len(extra), 1)) as bar:
+        for name in outputs:
+            if name in extra:
+                paths[name] = design_path(envs[name], wanted[name], spec)
+                bar.advance()
+            else:
+                paths[name] = study_designs[name][wanted[name] - 1]
+        if not extra:
+            bar.advance()
+    design = NotchDesign(paths, spec, str(s.data))
+
+    progress.note("aircraft: margins with the notch filters")
+    check = verify_margins(data, design.filters, s.margin_db, band)
+
+    summary = []
+    for key in _ALLOCATIONS:
+        res = envelopes[key]
+        bad = int(np.sum(~res.feasible))
+        summary.append(SummaryRow(f"envelopes ({_ALLOCATION_LABEL[key]}): infeasible band frequencies", float(bad),
+                                  "points", 0.0, float(-bad), "<=", f"{int(res.in_band.sum())} in-band points",
+                                  bad == 0, f"largest lag {float(np.max(res.phase_lag_deg)):.3f} deg", digits=0))
+    summary += notch_condition_rows(design)
+    summary += loop_margin_rows(check.exact, "with filters, exact: ")
+    summary += loop_margin_rows(check.bound, "with filters, bound: ")
+
+    report = _report(study, s, data, band, unfiltered, envelopes, table, chosen_env, envs, design, sstudy, check,
+                     spec, wanted, summary)
+    return StudyOutcome(report, {"data": data, "unfiltered": unfiltered, "envelopes": envelopes, "phase_table": table,
+                                 "design": design, "section_study": sstudy, "margins": check})
+
+
+def _report(study, s, data, band, unfiltered, envelopes, table, chosen_env, envs, design, sstudy, check, spec,
+            wanted, summary):
+    outputs = tuple(data.outputs)
+    sec1 = [Paragraph(f"SCT data set `{s.data.name}`: {data.title or 'untitled'}; inputs {', '.join(data.inputs)}, "
+                      f"sensors {', '.join(outputs)}, {len(data.configurations)} configurations "
+                      f"({', '.join(data.configurations)}), {data.frequency_hz.size} frequencies "
+                      f"{data.frequency_hz[0]:g}-{data.frequency_hz[-1]:g} Hz. Loop u = -C F y, y = P u; each "
+                      f"sensor and actuator loop broken in turn with the others closed; required margin "
+                      f"{s.margin_db:g} dB (MIL-F-9490D) in {band[0]:g}-{band[1]:g} Hz."),
+            Figure(sct_figure(data, data.inputs[0]), f"Responses from {data.inputs[0]} to every sensor, worst case "
+                   "over the configurations (seed 001 Fig. 1 style).", "sct-responses"),
+            _margin_table(unfiltered, "margins-unfiltered", "Loop-at-a-time margins without notch filters "
+                          "(exact where the data is complex, bound where magnitude-only).")]
+    sec2 = [Paragraph("At every in-band frequency, the largest sensor-filter gains that keep every bounded "
+                      "broken-loop gain (seed 001 Eqs. 1-2, n loops) below the requirement in every configuration "
+                      "(a geometric program), collated into envelopes; the least phase lag at "
+                      f"{s.crossover_hz:g} Hz that each envelope implies follows from Bode's gain-phase integral. "
+                      f"Constant weights {list(np.round(envelopes['weighted'].weights, 4))}, variable weights "
+                      "(seed 001 III.A.2) and the minimax allocation (least largest lag). The notch filters are "
+                      f"designed to the **{_ALLOCATION_LABEL[s.design_on]}** envelopes (`envelopes.design_on`)."),
+            Figure(envelopes_figure(envelopes), "Optimal attenuation envelopes of the three allocations.",
+                   "envelopes"),
+            _phase_table(table, outputs, "bode-limits", f"Bode limits: least phase lag (deg) at {s.crossover_hz:g} Hz "
+                         "in each sensor path for each cost function (seed 001 Table 1 layout; one path at a time, "
+                         "then all ones, then the study's three allocations).")]
+    design_rows = [(p.name, p.n_sections, p.phase_lag_deg, p.bode_limit_deg, p.excess_lag_deg, p.max_violation_db,
+                    p.max_gain_db, float(np.max(p.section_peak_gain_db)), "met" if p.feasible else "NOT MET")
+                   for p in design.paths.values()]
+    t = spec.sample_time_s
+    sec3 = [Paragraph(f"Per path a cascade of second-order sections (seed 001 III.B) minimizing the lag at "
+                      f"{spec.crossover_hz:g} Hz below the envelope, each section a notch (zeta_n < zeta_d), each "
+                      f"below {spec.max_section_gain_db:g} dB, the cascade below {spec.max_gain_db:g} dB; digital "
+                      f"sections at {spec.sample_rate_hz or 0:g} Hz (T = {t!r} s), analog from "
+                      f"{spec.analog_above_hz:g} Hz. Sections per path: "
+                      + ", ".join(f"{k} = {v}" for k, v in wanted.items())
+                      + (" (rule of III.C where `notch.sections = \"auto\"`)." if s.sections == "auto" else ".")),
+            Table(("path", "N", "lag, deg", "Bode limit, deg", "excess, deg", "above envelope, dB", "cascade max, dB",
+                   "largest section, dB", "envelope"), design_rows, "Notch designs per sensor path.", "notch-designs",
+                  (None, None, ".3f", ".3f", ".3f", "+.4f", "+.4f", ".3f", None)),
+            Figure(filters_figure(design, envs), "Notch filters (solid) against the attenuation envelopes (dashed), "
+                   "seed 001 Fig. 3 style.", "filters-vs-envelopes"),
+            Figure(sections_figure(design, envs), "Gain of every individual section, per path (seed 001 Fig. 4 "
+                   "style).", "individual-sections"),
+            _sections_table(design)]
+    for name, p in design.paths.items():
+        sec3.append(coefficient_table(p.filter, caption=f"Coefficients of the {name} notch filter as flown: "
+                                      f"{len(p.filter.sections)} sections (digital at T = {t!r} s, analog in s). "
+                                      "Descending powers; shortest decimals that round-trip to the IEEE doubles.",
+                                      label=f"coefficients-{name.lower()}"))
+    sec3.append(Table(("path", "N", "max change, dB", "max pole radius", "stable", "above envelope, dB",
+                       "lag, deg"), _word_length_rows(design, envs),
+                      "Finite word length: every path's sections rounded to float32 (largest change of the gain, "
+                      "largest digital pole radius, excess over the envelope, lag at the crossover).",
+                      "notch-word-length", (None, None, ".2e", ".9f", None, "+.4f", ".3f")))
+    sec4 = [Paragraph("Every loop recomputed with the designed filters in the sensor paths (seed 001 Fig. 5): exact "
+                      "from the complex data and by the n-loop magnitude bound."),
+            Figure(margins_figure(check, unfiltered), "Broken-loop gain of every sensor and actuator loop, worst "
+                   "configuration, with the notch filters: exact (solid) and bound (dotted); grey: without filters.",
+                   "margins-vs-frequency"),
+            _margin_table(check.exact, "margins-exact", "Margins with the notch filters, exact."),
+            _margin_table(check.bound, "margins-bound", "Margins with the notch filters, magnitude bound (Eqs. 1-2).")]
+    srows = []
+    for row in sstudy.rows():
+        srows.append((row["path"], row["n_sections"], row["phase_lag_deg"], row["bode_limit_deg"],
+                      row["excess_lag_deg"], "yes" if row["feasible"] else "no", "*" if row["chosen"] else ""))
+    sec5 = [Paragraph(f"Each studied path designed with N = 1..{s.max_sections} sections, nested (the N design "
+                      "starts from the N - 1 design plus one section); the rule picks the smallest N at which one "
+                      f"more section gains less than {s.min_improvement_deg:g} deg (seed 001 III.C)."),
+            Figure(section_study_figure(sstudy), "Phase lag at the crossover against the number of sections "
+                   "(seed 001 Fig. 6 style).", "phase-lag-vs-sections"),
+            Table(("path", "N", "lag, deg", "Bode limit, deg", "excess, deg", "envelope met", "chosen"), srows,
+                  "Number-of-sections study.", "section-study", (None, None, ".3f", ".3f", ".3f", None, None))]
+    sections = [Section("SCT data and margins without filters", sec1, label="sct"),
+                Section("Attenuation envelopes and Bode limits", sec2, label="envelopes-section"),
+                Section("Notch filters", sec3, label="notch"),
+                Section("Margins with the notch filters", sec4, label="margins"),
+                Section("Number of sections", sec5, label="sections-study")]
+    from .study import display_path
+
+    inputs = [InputFile.from_path(p, role, display_path(p))
+              for p, role in ((study.path, "study"), (s.data, "SCT data"))]
+    abstract = study.description or "Seed 001 aircraft study: envelopes, Bode limits, notch sections, margins."
+    return Report(study.title, study.name, summary, sections, inputs, seed=study.seed, abstract=abstract)
