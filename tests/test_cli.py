@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -62,13 +63,25 @@ def test_export_c_writes_atomically(tmp_path):
     assert [p.name for p in (tmp_path / "out").iterdir()] == ["flt.h"]  # no temporary left over
 
 
-@pytest.mark.slow
-def test_demo_runs(tmp_path):
-    res = run("demo", "-o", tmp_path / "demo")
-    assert res.returncode == 0, res.stderr
-    for study in ("launch_vehicle_seed000", "aircraft_seed001"):
-        assert (tmp_path / "demo" / study / "report.html").is_file()
-        assert (tmp_path / "demo" / study / "report.pdf").is_file()
+def test_demo_runs_both_shipped_studies(tmp_path, monkeypatch):
+    # The studies themselves run end to end in tests/test_study.py and in .ci/run;
+    # here: the demo dispatches exactly those two runs and treats findings (exit 1) as findings.
+    import workbench.cli.demo as demo
+    import workbench.cli.main as cli_main
+
+    calls = []
+
+    def fake_main(argv):
+        calls.append(argv)
+        return 1 if "launch_vehicle" in argv[1] else 0
+
+    monkeypatch.setattr(cli_main, "main", fake_main)
+    assert demo.run(type("A", (), {"output": tmp_path, "quiet": True})()) == 0
+    assert [c[0] for c in calls] == ["run", "run"]
+    assert [Path(c[1]).name for c in calls] == ["launch_vehicle_seed000.toml", "aircraft_seed001.toml"]
+    assert all(Path(c[1]).is_file() for c in calls)
+    assert [c[3] for c in calls] == [str(tmp_path / "launch_vehicle_seed000"), str(tmp_path / "aircraft_seed001")]
+    assert all(c[-1] == "--quiet" for c in calls)
 
 
 def test_demo_failure_keeps_previous_report(tmp_path, monkeypatch):
