@@ -25,12 +25,12 @@ gains of the wing, fuselage and fin groups.  The output is deterministic
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ._toml import number, read_toml, text, unknown_keys
 from .errors import InputFileError
 from .frequency_response import evaluate_state_space
 from .sct_hdf5 import SCTData, write_sct
@@ -111,9 +111,7 @@ class _Reader:
         return v
 
     def keys(self, d, allowed, place):
-        for k in d:
-            if k not in allowed:
-                raise self.err(f"{place}.{k}" if place else k, f"unknown key (allowed: {sorted(allowed)})")
+        unknown_keys(d, allowed, self.path, place)
 
     def number(self, d, key, place, *, positive=False, nonneg=False, default=None, lo=None, hi=None):
         where = f"{place}.{key}"
@@ -121,12 +119,7 @@ class _Reader:
             if default is not None:
                 return default
             raise self.err(where, "missing required number")
-        v = d[key]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise self.err(where, f"must be a finite number, got {v!r}")
-        v = float(v)
-        if positive and v <= 0:
-            raise self.err(where, f"must be > 0, got {v:g}")
+        v = number(d[key], self.path, where, positive=positive)
         if nonneg and v < 0:
             raise self.err(where, f"must be >= 0, got {v:g}")
         if lo is not None and v < lo or hi is not None and v > hi:
@@ -138,9 +131,7 @@ class _Reader:
             if default is not None:
                 return default
             raise self.err(f"{place}.{key}", "missing required string")
-        if not isinstance(d[key], str):
-            raise self.err(f"{place}.{key}", "must be a string")
-        return d[key]
+        return text(d[key], self.path, f"{place}.{key}")
 
     def shape_vector(self, d, key, names, place):
         where = f"{place}.{key}"
@@ -162,15 +153,7 @@ class _Reader:
 def read_fighter_model(path) -> FighterModel:
     """Read and validate a fighter model TOML file; errors name the file and key."""
     path = Path(path)
-    if not path.is_file():
-        raise InputFileError(path, "", "no such file")
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise InputFileError(path, "", f"not valid TOML ({exc})") from None
-    except UnicodeDecodeError:
-        raise InputFileError(path, "", "not UTF-8 text") from None
-    return parse_fighter_model(doc, path)
+    return parse_fighter_model(read_toml(path), path)
 
 
 def parse_fighter_model(doc: dict, path="<model>") -> FighterModel:

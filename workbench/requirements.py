@@ -19,7 +19,6 @@ from __future__ import annotations
 import csv
 import io
 import math
-import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +27,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from ._files import atomic_write_text
+from ._toml import number, read_toml, text, unknown_keys
 from .errors import InputFileError, ValidationError
 from .filters import Filter
 from .frequency_response import FrequencyResponse
@@ -124,34 +124,9 @@ class Requirements:
 
 
 # ----------------------------------------------------------------- reading
-def _num(value, path, place, *, positive=False, integer=False):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InputFileError(path, place, f"must be a number, got {value!r}")
-    if integer and not isinstance(value, int):
-        raise InputFileError(path, place, f"must be an integer, got {value!r}")
-    if not math.isfinite(value):
-        raise InputFileError(path, place, "must be finite")
-    if positive and value <= 0:
-        raise InputFileError(path, place, f"must be > 0, got {value!r}")
-    return value if integer else float(value)
-
-
-def _unknown(table: dict, known: set, path, place):
-    for key in table:
-        if key not in known:
-            raise InputFileError(path, f"{place}.{key}" if place else key,
-                                 f"unknown key (expected one of {', '.join(sorted(known))})")
-
-
-def _text(value, path, place) -> str:
-    if not isinstance(value, str):
-        raise InputFileError(path, place, "must be a string")
-    return value
-
-
 def _bounds(row: dict, lo_key: str, hi_key: str, path, place):
-    lo = _num(row[lo_key], path, f"{place}.{lo_key}") if lo_key in row else None
-    hi = _num(row[hi_key], path, f"{place}.{hi_key}") if hi_key in row else None
+    lo = number(row[lo_key], path, f"{place}.{lo_key}") if lo_key in row else None
+    hi = number(row[hi_key], path, f"{place}.{hi_key}") if hi_key in row else None
     if lo is None and hi is None:
         raise InputFileError(path, place, f"has neither {lo_key} nor {hi_key}")
     if lo is not None and hi is not None and lo > hi:
@@ -162,7 +137,7 @@ def _bounds(row: dict, lo_key: str, hi_key: str, path, place):
 def _weight(row, path, place) -> float:
     if "weight" not in row:
         return 0.0
-    w = _num(row["weight"], path, f"{place}.weight")
+    w = number(row["weight"], path, f"{place}.weight")
     if w < 0:
         raise InputFileError(path, f"{place}.weight", "must be >= 0")
     return w
@@ -177,12 +152,12 @@ def _rows(doc, key, path) -> list:
 
 def parse_requirements(doc: dict, path="<requirements>") -> Requirements:
     """A :class:`Requirements` from a parsed TOML document (errors name ``path``)."""
-    _unknown(doc, {"meta", "phase", "gain", "design"}, path, "")
+    unknown_keys(doc, {"meta", "phase", "gain", "design"}, path, "")
     meta = doc.get("meta", {})
     if not isinstance(meta, dict):
         raise InputFileError(path, "meta", "must be a table")
-    _unknown(meta, _META_KEYS, path, "meta")
-    name = _text(meta.get("name", ""), path, "meta.name")
+    unknown_keys(meta, _META_KEYS, path, "meta")
+    name = text(meta.get("name", ""), path, "meta.name")
     domain = meta.get("domain")
     if domain is not None and domain not in ("s", "z"):
         raise InputFileError(path, "meta.domain", f"must be \"s\" or \"z\", got {domain!r}")
@@ -190,12 +165,12 @@ def parse_requirements(doc: dict, path="<requirements>") -> Requirements:
     if domain == "z":
         if "sample_time_s" not in meta:
             raise InputFileError(path, "meta.sample_time_s", "is required when domain = \"z\"")
-        t = _num(meta["sample_time_s"], path, "meta.sample_time_s", positive=True)
+        t = number(meta["sample_time_s"], path, "meta.sample_time_s", positive=True)
     elif "sample_time_s" in meta:
         raise InputFileError(path, "meta.sample_time_s", "is only for domain = \"z\"")
     order = None
     if "order" in meta:
-        order = _num(meta["order"], path, "meta.order", integer=True)
+        order = number(meta["order"], path, "meta.order", integer=True)
         if order <= 0 or order % 2:
             raise InputFileError(path, "meta.order", f"must be a positive even integer, got {order}")
     nyq = 0.5 / t if t else math.inf
@@ -203,27 +178,27 @@ def parse_requirements(doc: dict, path="<requirements>") -> Requirements:
     phase = []
     for k, row in enumerate(_rows(doc, "phase", path)):
         place = f"phase[{k}]"
-        _unknown(row, _PHASE_KEYS, path, place)
+        unknown_keys(row, _PHASE_KEYS, path, place)
         if "frequency_hz" not in row:
             raise InputFileError(path, place, "missing key 'frequency_hz'")
-        f = _num(row["frequency_hz"], path, f"{place}.frequency_hz", positive=True)
+        f = number(row["frequency_hz"], path, f"{place}.frequency_hz", positive=True)
         if f >= nyq:
             raise InputFileError(path, f"{place}.frequency_hz",
                                  f"{f:g} Hz is at or above the Nyquist frequency {nyq:g} Hz")
         lo, hi = _bounds(row, "min_deg", "max_deg", path, place)
         phase.append(PhaseRequirement(k, f, lo, hi, _weight(row, path, place),
-                                      _text(row.get("rationale", ""), path, f"{place}.rationale")))
+                                      text(row.get("rationale", ""), path, f"{place}.rationale")))
     gain = []
     for k, row in enumerate(_rows(doc, "gain", path)):
         place = f"gain[{k}]"
-        _unknown(row, _GAIN_KEYS, path, place)
+        unknown_keys(row, _GAIN_KEYS, path, place)
         if "band_hz" not in row:
             raise InputFileError(path, place, "missing key 'band_hz'")
         band = row["band_hz"]
         if not isinstance(band, list) or len(band) != 2:
             raise InputFileError(path, f"{place}.band_hz", "must be [lo, hi]")
-        lo_f = _num(band[0], path, f"{place}.band_hz[0]", positive=True)
-        hi_f = _num(band[1], path, f"{place}.band_hz[1]", positive=True)
+        lo_f = number(band[0], path, f"{place}.band_hz[0]", positive=True)
+        hi_f = number(band[1], path, f"{place}.band_hz[1]", positive=True)
         if lo_f >= hi_f:
             raise InputFileError(path, f"{place}.band_hz", f"lo = {lo_f:g} must be below hi = {hi_f:g}")
         if hi_f >= nyq:
@@ -231,31 +206,22 @@ def parse_requirements(doc: dict, path="<requirements>") -> Requirements:
                                  f"{hi_f:g} Hz is at or above the Nyquist frequency {nyq:g} Hz")
         lo, hi = _bounds(row, "min_db", "max_db", path, place)
         gain.append(GainRequirement(k, (lo_f, hi_f), lo, hi, _weight(row, path, place),
-                                    _text(row.get("rationale", ""), path, f"{place}.rationale")))
+                                    text(row.get("rationale", ""), path, f"{place}.rationale")))
     if not phase and not gain:
         raise InputFileError(path, "", "has no [[phase]] or [[gain]] rows")
 
     design = doc.get("design", {})
     if not isinstance(design, dict):
         raise InputFileError(path, "design", "must be a table")
-    _unknown(design, set(DESIGN_KEYS), path, "design")
-    design = {k: _num(v, path, f"design.{k}", integer=DESIGN_KEYS[k][0] is int) for k, v in design.items()}
+    unknown_keys(design, set(DESIGN_KEYS), path, "design")
+    design = {k: number(v, path, f"design.{k}", integer=DESIGN_KEYS[k][0] is int) for k, v in design.items()}
     return Requirements(tuple(phase), tuple(gain), name, domain, t, order, design, str(path))
 
 
 def read_requirements(path) -> Requirements:
     """Read a spec TOML file; every fault names the file, the table and the key."""
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise InputFileError(path, "", f"cannot read ({exc.strerror or exc})") from None
-    try:
-        doc = tomllib.loads(raw.decode("utf-8"))
-    except UnicodeDecodeError:
-        raise InputFileError(path, "", "is not UTF-8 text") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputFileError(path, "", f"invalid TOML ({exc})") from None
+    doc = read_toml(path)
     return parse_requirements(doc, path)
 
 

@@ -43,13 +43,13 @@ from __future__ import annotations
 
 import csv
 import math
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ._toml import read_toml, text, unknown_keys
 from .errors import InputFileError, ValidationError
 from .frequency_response import FrequencyResponse
 from .sct_hdf5 import SCTData
@@ -100,9 +100,7 @@ def _channels(doc, key, path) -> tuple[Channel, ...]:
         place = f"{key}.{name}"
         if not isinstance(t, dict):
             raise InputFileError(path, place, "must be a table")
-        for k in t:
-            if k not in _CHANNEL_KEYS:
-                raise InputFileError(path, f"{place}.{k}", f"unknown key (allowed: {sorted(_CHANNEL_KEYS)})")
+        unknown_keys(t, _CHANNEL_KEYS, path, place)
         ch = t.get("channel")
         if ch is not None and (not isinstance(ch, str) or not ch.strip()):
             raise InputFileError(path, f"{place}.channel", "must be a non-empty string")
@@ -128,21 +126,14 @@ def _channels(doc, key, path) -> tuple[Channel, ...]:
 def read_channel_map(path) -> ChannelMap:
     """Read a channel-map TOML file; errors name the file and the key."""
     path = Path(path)
-    if not path.is_file():
-        raise InputFileError(path, "", "no such file")
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputFileError(path, "", f"not valid TOML ({exc})") from None
+    doc = read_toml(path)
     for k in doc:
         if k not in ("meta", "outputs", "inputs"):
             raise InputFileError(path, k, "unknown table (allowed: meta, outputs, inputs)")
     meta = doc.get("meta", {})
     if not isinstance(meta, dict):
         raise InputFileError(path, "meta", "must be a table")
-    for k in meta:
-        if k not in _META_KEYS:
-            raise InputFileError(path, f"meta.{k}", f"unknown key (allowed: {sorted(_META_KEYS)})")
+    unknown_keys(meta, _META_KEYS, path, "meta")
     band = meta.get("structural_band_hz")
     if band is not None:
         if not (isinstance(band, list) and len(band) == 2 and all(isinstance(x, (int, float)) and
@@ -151,8 +142,8 @@ def read_channel_map(path) -> ChannelMap:
             raise InputFileError(path, "meta.structural_band_hz", f"must be [lo, hi] with 0 < lo < hi, got {band!r}")
         band = (float(band[0]), float(band[1]))
     for k in ("title", "source", "frequency_column"):
-        if k in meta and not isinstance(meta[k], str):
-            raise InputFileError(path, f"meta.{k}", "must be a string")
+        if k in meta:
+            text(meta[k], path, f"meta.{k}")
     return ChannelMap(_channels(doc, "outputs", path), _channels(doc, "inputs", path), meta.get("title", ""),
                       meta.get("source", ""), band, meta.get("frequency_column", "frequency_hz"))
 

@@ -36,10 +36,10 @@ from __future__ import annotations
 
 import math
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ._toml import TomlTable, read_toml
 from .errors import InputFileError, ValidationError
 from .resources import shipped_root
 
@@ -132,41 +132,11 @@ class StudyOutcome:
 
 
 # ------------------------------------------------------------------ reading helpers
-class _Table:
-    """A TOML table being read: typed getters whose errors name the file and the key;
+class _Table(TomlTable):
+    """A study table being read: typed getters whose errors name the file and the key;
     :meth:`finish` rejects every key that was not asked for."""
 
-    def __init__(self, data, path: Path, place: str):
-        if not isinstance(data, dict):
-            raise InputFileError(path, place, f"must be a table, got {type(data).__name__}")
-        self.data, self.path, self.place, self.used = data, path, place, set(_FREE_TEXT)
-
-    def key(self, k: str) -> str:
-        return f"{self.place}.{k}" if self.place else k
-
-    def error(self, k: str | None, problem: str) -> InputFileError:
-        return InputFileError(self.path, self.key(k) if k else self.place, problem)
-
-    def has(self, k: str) -> bool:
-        return k in self.data
-
-    def raw(self, k: str, default=...):
-        self.used.add(k)
-        if k not in self.data:
-            if default is ...:
-                raise self.error(None, f"missing key {k!r}")
-            return default
-        return self.data[k]
-
-    def text(self, k: str, default=..., choices=None) -> str:
-        v = self.raw(k, default)
-        if v is None:
-            return v
-        if not isinstance(v, str):
-            raise self.error(k, f"must be a string, got {v!r}")
-        if choices is not None and v not in choices:
-            raise self.error(k, f"must be one of {', '.join(repr(c) for c in choices)}, got {v!r}")
-        return v
+    FREE_KEYS = frozenset(_FREE_TEXT)
 
     def number(self, k: str, default=..., *, lo=None, hi=None, lo_open=False, allow_none=False) -> float:
         v = self.raw(k, default)
@@ -221,14 +191,7 @@ class _Table:
         return tuple(v)
 
     def sub(self, k: str, required: bool = False) -> _Table:
-        v = self.raw(k, ... if required else {})
-        return _Table(v, self.path, self.key(k))
-
-    def finish(self) -> None:
-        for k in self.data:
-            if k not in self.used:
-                known = sorted(self.used - _FREE_TEXT)
-                raise self.error(k, f"unknown key (known here: {', '.join(known) or 'none'})")
+        return super().sub(k, ... if required else {})
 
 
 def resolve_input(study_path: Path, relative: str, shipped: str, place: str) -> Path:
@@ -446,17 +409,7 @@ def parse_study(doc: dict, path) -> Study:
 def read_study(path) -> Study:
     """Read and check a study TOML file (every referenced file is opened and checked too)."""
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise InputFileError(path, "", f"cannot read ({exc.strerror or exc})") from None
-    try:
-        doc = tomllib.loads(raw.decode("utf-8"))
-    except UnicodeDecodeError:
-        raise InputFileError(path, "", "is not UTF-8 text") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputFileError(path, "", f"invalid TOML ({exc})") from None
-    return parse_study(doc, path)
+    return parse_study(read_toml(path), path)
 
 
 # ------------------------------------------------------------------ running

@@ -24,7 +24,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from matplotlib.figure import Figure as MplFigure
 
 from .envelopes import (
     EnvelopeProblem,
@@ -33,6 +32,9 @@ from .envelopes import (
     variable_weight_envelopes,
     weighted_envelopes,
 )
+from .figures.envelopes import plot_allocations
+from .figures.notch import plot_all_sections, plot_filters_vs_envelopes, plot_margins, plot_phase_lag_study
+from .figures.sct import plot_sct_responses
 from .filters import Filter
 from .implementation import round_sections
 from .loops import check_gain_stabilization
@@ -82,142 +84,15 @@ def notch_condition_rows(design: NotchDesign, prefix: str = "") -> list[SummaryR
     return rows
 
 
-# ------------------------------------------------------------------ figures
+# ------------------------------------------------------------------ grids
 def _db(x):
     with np.errstate(divide="ignore"):
         return 20 * np.log10(np.abs(x))
 
 
-def sct_figure(data, input_name: str):
-    """Seed 001 Fig. 1: responses from one input to every sensor, worst case over configurations."""
-    j = data.inputs.index(input_name)
-    f = data.frequency_hz
-    db = _db(np.stack([data.plant[c][:, :, j] for c in data.configurations]))
-    fig = MplFigure(figsize=(8, 4.6), layout="constrained")
-    ax = fig.subplots()
-    for i, out in enumerate(data.outputs):
-        ax.semilogx(f, db[:, :, i].max(axis=0), lw=1.2, label=f"{input_name} to {out}")
-    if data.structural_band_hz:
-        ax.axvspan(*data.structural_band_hz, color="0.92", zorder=0, label="structural band")
-    ax.set_xlabel("frequency, Hz")
-    ax.set_ylabel("magnitude, dB")
-    ax.set_title(f"Responses to {input_name}, worst case over {len(data.configurations)} configurations", fontsize=10)
-    ax.grid(True, which="both", lw=0.3)
-    ax.legend(fontsize=8)
-    return fig
-
-
-def envelopes_figure(results: dict):
-    """The envelopes of every allocation, one panel a sensor path (seed 001 Fig. 3, dashed)."""
-    first = next(iter(results.values()))
-    names = first.outputs
-    fig = MplFigure(figsize=(8, 1.7 * len(names) + 0.9), layout="constrained")
-    axes = fig.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
-    for ax, (j, name) in zip(axes, enumerate(names), strict=True):
-        for k, (key, res) in enumerate(results.items()):
-            ax.semilogx(res.frequency_hz, res.max_gain_db[:, j], "--", lw=1.0, color=f"C{k}",
-                        label=f"{_ALLOCATION_LABEL[key]} (lag {res.phase_lag_deg[j]:.2f} deg)")
-        ax.set_ylabel(f"{name}, dB")
-        ax.grid(True, which="both", lw=0.3)
-        ax.legend(fontsize=6, loc="lower left")
-    axes[-1].set_xlabel("frequency, Hz")
-    axes[0].set_title("Optimal attenuation envelopes (largest allowed sensor-filter gain)", fontsize=10)
-    return fig
-
-
 def _plot_grid(env, flt: Filter) -> np.ndarray:
     f = env.frequency_hz
     return np.unique(np.concatenate([np.geomspace(f[0], f[-1], 2000), f]))
-
-
-def filters_figure(design: NotchDesign, envs: dict):
-    """Seed 001 Fig. 3: each path's designed filter (solid) against its envelope (dashed)."""
-    names = list(design.paths)
-    fig = MplFigure(figsize=(8, 1.7 * len(names) + 0.9), layout="constrained")
-    axes = fig.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
-    for ax, name in zip(axes, names, strict=True):
-        p, env = design.paths[name], envs[name]
-        f = _plot_grid(env, p.filter)
-        ax.semilogx(env.frequency_hz, env.max_gain_db, "--", color="k", lw=1.0, label="envelope")
-        ax.semilogx(f, _db(p.filter.response(f)), lw=1.1, color="C0",
-                    label=f"{p.n_sections} sections, lag {p.phase_lag_deg:.2f} deg (Bode {p.bode_limit_deg:.2f})")
-        ax.set_ylabel(f"{name}, dB")
-        ax.set_ylim(max(-60.0, float(env.max_gain_db.min()) - 10), 3)
-        ax.grid(True, which="both", lw=0.3)
-        ax.legend(fontsize=6, loc="lower left")
-    axes[-1].set_xlabel("frequency, Hz")
-    axes[0].set_title("Notch filters against the attenuation envelopes", fontsize=10)
-    return fig
-
-
-def sections_figure(design: NotchDesign, envs: dict):
-    """Seed 001 Fig. 4: the gain of each individual section of every path (0 dB at low frequency)."""
-    names = list(design.paths)
-    fig = MplFigure(figsize=(8, 1.7 * len(names) + 0.9), layout="constrained")
-    axes = fig.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
-    for ax, name in zip(axes, names, strict=True):
-        p, env = design.paths[name], envs[name]
-        f = _plot_grid(env, p.filter)
-        for k, s in enumerate(p.filter.sections, 1):
-            ax.semilogx(f, _db(s.response(f)), lw=0.9, label=f"section {k} ({s.domain})")
-        ax.axhline(design.spec.max_section_gain_db, color="tab:red", lw=0.7, ls=":")
-        ax.set_ylabel(f"{name}, dB")
-        ax.grid(True, which="both", lw=0.3)
-        ax.legend(fontsize=6, ncols=4, loc="lower left")
-    axes[-1].set_xlabel("frequency, Hz")
-    axes[0].set_title("Individual notch sections (dotted: 10 dB bounce-back limit)", fontsize=10)
-    return fig
-
-
-def margins_figure(check, unfiltered):
-    """Seed 001 Fig. 5: broken-loop gain of every loop (worst configuration) with the filters,
-    exact (solid) and bound (dotted), and without filters (thin grey)."""
-    lo, hi = check.exact.band_hz
-    req = check.exact.required_margin_db
-    fig = MplFigure(figsize=(8, 7), layout="constrained")
-    axes = fig.subplots(2, 1, sharex=True)
-    for ax, point in zip(axes, ("sensor", "actuator"), strict=True):
-        g0 = next(x for x in unfiltered.gains if x.point == point)
-        db0 = np.where(g0.valid, g0.gain_db, np.nan).max(axis=0)
-        for i in range(db0.shape[1]):
-            ax.semilogx(g0.frequency_hz, db0[:, i], color="0.75", lw=0.5, label="no filters" if i == 0 else None)
-        for res, style, tag in ((check.exact, "-", "exact"), (check.bound, ":", "bound")):
-            g = next(x for x in res.gains if x.point == point)
-            db = np.where(g.valid, g.gain_db, np.nan).max(axis=0)
-            for i, loop in enumerate(g.loops):
-                ax.semilogx(g.frequency_hz, db[:, i], style, lw=1.0, color=f"C{i}", label=f"{loop} ({tag})")
-        ax.axhline(-req, color="r", lw=1.0, label=f"-{req:g} dB")
-        ax.axvspan(lo, hi, color="0.94", zorder=0)
-        ax.set_ylabel("broken-loop gain, dB")
-        ax.set_title(f"{point} loops with the notch filters (band {lo:g}-{hi:g} Hz shaded)", fontsize=9)
-        ax.set_ylim(-60, 15)
-        ax.grid(True, which="both", lw=0.3)
-        ax.legend(fontsize=6, ncols=4, loc="lower left")
-    axes[-1].set_xlabel("frequency, Hz")
-    return fig
-
-
-def section_study_figure(study: SectionStudy):
-    """Seed 001 Fig. 6: lag at the crossover against the number of sections, Bode limit dashed."""
-    fig = MplFigure(figsize=(7, 4.5), layout="constrained")
-    ax = fig.subplots()
-    chosen = study.chosen
-    for i, (name, ds) in enumerate(study.designs.items()):
-        n = [d.n_sections for d in ds]
-        lag = [d.phase_lag_deg for d in ds]
-        ax.plot(n, lag, "o-", color=f"C{i}", ms=4, label=name)
-        bad = [k for k, d in enumerate(ds) if not d.feasible]
-        if bad:
-            ax.plot([n[k] for k in bad], [lag[k] for k in bad], "x", color="k", ms=7)
-        ax.axhline(ds[0].bode_limit_deg, color=f"C{i}", ls="--", lw=0.8)
-        ax.plot([chosen[name]], [lag[chosen[name] - 1]], "s", mfc="none", color=f"C{i}", ms=10)
-    ax.set_xlabel("number of filter sections")
-    ax.set_ylabel(f"phase lag at {study.spec.crossover_hz:g} Hz, deg")
-    ax.set_title("Phase lag vs number of sections (dashed: Bode limit; square: rule's choice; x: not met)",
-                 fontsize=9)
-    ax.grid(True, lw=0.3)
-    ax.legend(fontsize=8)
-    return fig
 
 
 # ------------------------------------------------------------------ tables
@@ -358,8 +233,9 @@ def _report(study, s, data, band, unfiltered, envelopes, table, chosen_env, envs
                       f"{data.frequency_hz[0]:g}-{data.frequency_hz[-1]:g} Hz. Loop u = -C F y, y = P u; each "
                       f"sensor and actuator loop broken in turn with the others closed; required margin "
                       f"{s.margin_db:g} dB (MIL-F-9490D) in {band[0]:g}-{band[1]:g} Hz."),
-            Figure(sct_figure(data, data.inputs[0]), f"Responses from {data.inputs[0]} to every sensor, worst case "
-                   "over the configurations (seed 001 Fig. 1 style).", "sct-responses"),
+            Figure(plot_sct_responses(data, data.inputs[0]),
+                   f"Responses from {data.inputs[0]} to every sensor, worst case over the configurations "
+                   "(seed 001 Fig. 1 style).", "sct-responses"),
             _margin_table(unfiltered, "margins-unfiltered", "Loop-at-a-time margins without notch filters "
                           "(exact where the data is complex, bound where magnitude-only).")]
     sec2 = [Paragraph("At every in-band frequency, the largest sensor-filter gains that keep every bounded "
@@ -369,8 +245,8 @@ def _report(study, s, data, band, unfiltered, envelopes, table, chosen_env, envs
                       f"Constant weights {list(np.round(envelopes['weighted'].weights, 4))}, variable weights "
                       "(seed 001 III.A.2) and the minimax allocation (least largest lag). The notch filters are "
                       f"designed to the **{_ALLOCATION_LABEL[s.design_on]}** envelopes (`envelopes.design_on`)."),
-            Figure(envelopes_figure(envelopes), "Optimal attenuation envelopes of the three allocations.",
-                   "envelopes"),
+            Figure(plot_allocations(envelopes, _ALLOCATION_LABEL),
+                   "Optimal attenuation envelopes of the three allocations.", "envelopes"),
             _phase_table(table, outputs, "bode-limits", f"Bode limits: least phase lag (deg) at {s.crossover_hz:g} Hz "
                          "in each sensor path for each cost function (seed 001 Table 1 layout; one path at a time, "
                          "then all ones, then the study's three allocations).")]
@@ -388,9 +264,10 @@ def _report(study, s, data, band, unfiltered, envelopes, table, chosen_env, envs
             Table(("path", "N", "lag, deg", "Bode limit, deg", "excess, deg", "above envelope, dB", "cascade max, dB",
                    "largest section, dB", "envelope"), design_rows, "Notch designs per sensor path.", "notch-designs",
                   (None, None, ".3f", ".3f", ".3f", "+.4f", "+.4f", ".3f", None)),
-            Figure(filters_figure(design, envs), "Notch filters (solid) against the attenuation envelopes (dashed), "
-                   "seed 001 Fig. 3 style.", "filters-vs-envelopes"),
-            Figure(sections_figure(design, envs), "Gain of every individual section, per path (seed 001 Fig. 4 "
+            Figure(plot_filters_vs_envelopes(design, envs),
+                   "Notch filters (solid) against the attenuation envelopes (dashed), seed 001 Fig. 3 style.",
+                   "filters-vs-envelopes"),
+            Figure(plot_all_sections(design, envs), "Gain of every individual section, per path (seed 001 Fig. 4 "
                    "style).", "individual-sections"),
             _sections_table(design)]
     for name, p in design.paths.items():
@@ -405,7 +282,7 @@ def _report(study, s, data, band, unfiltered, envelopes, table, chosen_env, envs
                       "notch-word-length", (None, None, ".2e", ".9f", None, "+.4f", ".3f")))
     sec4 = [Paragraph("Every loop recomputed with the designed filters in the sensor paths (seed 001 Fig. 5): exact "
                       "from the complex data and by the n-loop magnitude bound."),
-            Figure(margins_figure(check, unfiltered), "Broken-loop gain of every sensor and actuator loop, worst "
+            Figure(plot_margins(check, unfiltered), "Broken-loop gain of every sensor and actuator loop, worst "
                    "configuration, with the notch filters: exact (solid) and bound (dotted); grey: without filters.",
                    "margins-vs-frequency"),
             _margin_table(check.exact, "margins-exact", "Margins with the notch filters, exact."),
@@ -417,7 +294,7 @@ def _report(study, s, data, band, unfiltered, envelopes, table, chosen_env, envs
     sec5 = [Paragraph(f"Each studied path designed with N = 1..{s.max_sections} sections, nested (the N design "
                       "starts from the N - 1 design plus one section); the rule picks the smallest N at which one "
                       f"more section gains less than {s.min_improvement_deg:g} deg (seed 001 III.C)."),
-            Figure(section_study_figure(sstudy), "Phase lag at the crossover against the number of sections "
+            Figure(plot_phase_lag_study(sstudy), "Phase lag at the crossover against the number of sections "
                    "(seed 001 Fig. 6 style).", "phase-lag-vs-sections"),
             Table(("path", "N", "lag, deg", "Bode limit, deg", "excess, deg", "envelope met", "chosen"), srows,
                   "Number-of-sections study.", "section-study", (None, None, ".3f", ".3f", ".3f", None, None))]

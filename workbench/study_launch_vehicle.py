@@ -29,12 +29,14 @@ import dataclasses
 import math
 
 import numpy as np
-from matplotlib.figure import Figure as MplFigure
 
 from .autopilot import PDAutopilot, open_loop, required_rate_filter
 from .dispersions import DispersionResult, DispersionSpec, analyze_loop, sample_dispersions, vehicle_margins
+from .figures.bending_filter import plot_pole_zero_map, plot_response_with_masks
+from .figures.launch_vehicle import bode_figure, dispersion_figure, nichols_figure
 from .goal_attainment import design_filter
-from .margins import Criteria, continuous_phase_deg
+from .implementation import round_sections
+from .margins import Criteria
 from .report import Figure, InputFile, Paragraph, Report, Section, SummaryRow, Table, coefficient_table, summary_rows
 from .requirements import parse_requirements, read_requirements
 from .vehicle import read_vehicle
@@ -181,173 +183,15 @@ def _dispersion(ft, spec: DispersionSpec, n: int, seed: int, ap: PDAutopilot, cr
 
 
 # ------------------------------------------------------------------ figures
-def _grid_axes(ax):
-    ax.grid(True, which="both", lw=0.3, alpha=0.5)
-
-
-def filter_response_figure(req, result, title: str):
-    """Gain and continuous phase of a designed filter (exact and float32 sections) with the
-    requirement masks (seed 000 Fig. 2)."""
-    from .implementation import round_sections
-    from .requirements import continuous_phase_deg as filter_phase_deg
-
+def _response_figure(req, result, title: str):
+    """Gain and continuous phase of a designed filter, exact and with its sections rounded to
+    float32, with the requirement masks (seed 000 Fig. 2)."""
     lo = req.lowest_frequency_hz / 3
     hi = min(req.highest_frequency_hz * 1.6, 0.999 * req.nyquist_hz)
-    f = np.geomspace(lo, hi, 1500)
     flt = result.filter
     f32 = type(flt)(round_sections(list(flt.sections), "float32"))
-    fig = MplFigure(figsize=(8, 6), layout="constrained")
-    ag, ap = fig.subplots(2, 1, sharex=True)
-    for fn, ls, label in ((flt.response, "-", "designed (double)"), (f32.response, "--", "float32 sections")):
-        ag.semilogx(f, 20 * np.log10(np.abs(fn(f))), ls, lw=1.1, label=label)
-        ap.semilogx(f, filter_phase_deg(fn, f), ls, lw=1.1, label=label)
-    bounds = []
-    for g in req.gain:
-        a, b = g.band_hz
-        for bound, side in ((g.max_db, 1), (g.min_db, -1)):
-            if bound is not None:
-                ag.fill_between([a, b], [bound] * 2, [bound + side * 200] * 2, color="tab:red", alpha=0.18, lw=0)
-                ag.plot([a, b], [bound] * 2, color="tab:red", lw=1)
-                bounds.append(bound)
-    for p in req.phase:
-        x = p.frequency_hz
-        if p.max_deg is not None:
-            ap.plot([x, x], [p.max_deg, p.max_deg + 90], color="tab:red", lw=4, alpha=0.5)
-        if p.min_deg is not None:
-            ap.plot([x, x], [p.min_deg - 90, p.min_deg], color="tab:red", lw=4, alpha=0.5)
-    ag.set_ylim(min(bounds + [-40.0]) - 30, max(bounds + [0.0]) + 10)
-    ag.set_ylabel("gain, dB")
-    ag.set_title(title, fontsize=10)
-    ag.legend(fontsize=8)
-    ap.set_ylabel("phase, deg (continuous)")
-    ap.set_xlabel("frequency, Hz")
-    _grid_axes(ag)
-    _grid_axes(ap)
-    return fig
-
-
-def pole_zero_figure(result, title: str):
-    """The z-plane: unit circle, the design's zero and pole sectors (seed 000 Fig. 1), the roots."""
-    b = result.settings.bounds
-    zeros, poles = result.filter.zeros(), result.filter.poles()
-    fig = MplFigure(figsize=(10, 5), layout="constrained")
-    axes = fig.subplots(1, 2)
-    t = np.linspace(0, 2 * np.pi, 721)
-    for n, ax in enumerate(axes):
-        ax.plot(np.cos(t), np.sin(t), color="k", lw=0.8)
-        for (r0, r1), (a0, a1), color, label in ((b.zero_radius, b.zero_angle_rad, "tab:blue", "zero sector"),
-                                                 (b.pole_radius, b.pole_angle_rad, "tab:orange", "pole sector")):
-            th = np.linspace(a0, a1, 200)
-            for sign in (1, -1):
-                ax.fill(np.concatenate([r1 * np.cos(th), r0 * np.cos(th[::-1])]),
-                        sign * np.concatenate([r1 * np.sin(th), r0 * np.sin(th[::-1])]),
-                        color=color, alpha=0.15, lw=0.8, ec=color, label=label if sign == 1 else None)
-        ax.plot(zeros.real, zeros.imag, "o", mfc="none", mec="tab:blue", ms=7, mew=1.4, label="zeros")
-        ax.plot(poles.real, poles.imag, "x", color="tab:red", ms=7, mew=1.6, label="poles")
-        ax.set_aspect("equal")
-        ax.set_xlabel("Re z")
-        ax.set_ylabel("Im z")
-        if n == 0:
-            ax.set_xlim(-1.1, 1.1)
-            ax.set_ylim(-1.1, 1.1)
-            ax.legend(loc="lower left", fontsize=7)
-            ax.set_title(title, fontsize=10)
-        else:
-            roots = np.concatenate([zeros, poles])
-            near = roots[np.abs(roots - 1) < 0.6]
-            span = max(0.2, 1.02 - (float(near.real.min()) - 0.05 if near.size else 0.6),
-                       2 * (float(np.abs(near.imag).max()) + 0.05) if near.size else 0.4)
-            ax.set_xlim(1.02 - span, 1.02)
-            ax.set_ylim(-span / 2, span / 2)
-            ax.set_title("near z = 1", fontsize=10)
-    return fig
-
-
-def loop_bode_figure(curves, result, target: Eq9Target | None, title: str):
-    """Gain and continuous phase of the open loop (seed 000 Eq. 7) without and with the
-    filter, with the critical lines, every crossing of the filtered loop and the Eq. 9 point."""
-    fig = MplFigure(figsize=(8, 6), layout="constrained")
-    ag, ap = fig.subplots(2, 1, sharex=True)
-    lo_all, hi_all = [], []
-    for label, f, L in curves:
-        ph = continuous_phase_deg(L)
-        ag.semilogx(f, 20 * np.log10(np.abs(L) + 1e-300), lw=1.0, label=label)
-        ap.semilogx(f, ph, lw=1.0, label=label)
-        lo_all.append(ph.min())
-        hi_all.append(ph.max())
-    ag.axhline(0, color="k", lw=0.6)
-    lo, hi = np.floor(min(lo_all) / 360) * 360 - 180, np.ceil(max(hi_all) / 360) * 360 + 180
-    for p in np.arange(lo, hi + 1, 360):
-        ap.axhline(p, color="k", lw=0.6, ls=":")
-    for c in result.crossings:
-        if c["frequency_hz"] > 0:
-            ax = ap if c["type"] == "phase_margin" else ag
-            ax.axvline(c["frequency_hz"], color="tab:red" if c["value"] < 0 else "tab:green", lw=0.6, alpha=0.6)
-    if target is not None:
-        ag.plot([target.frequency_hz], [20 * np.log10(target.r)], "kD", ms=5, label=f"Eq. 9 point ({target.mode})")
-    ag.set_ylabel("gain, dB")
-    ap.set_ylabel("phase, deg (continuous)")
-    ap.set_xlabel("frequency, Hz")
-    ag.set_title(title, fontsize=10)
-    ag.legend(fontsize=8)
-    _grid_axes(ag)
-    _grid_axes(ap)
-    return fig
-
-
-def nichols_figure(f, L, crit: Criteria, title: str, extra=()):
-    """Nichols chart with the exclusion zones (``+-gain`` dB x ``+-phase`` deg diamonds about
-    each critical point, from the rigid-body criteria) and dispersed loops drawn thin."""
-    fig = MplFigure(figsize=(7, 6), layout="constrained")
-    ax = fig.subplots()
-    for _fe, Le in extra:
-        ax.plot(continuous_phase_deg(Le), 20 * np.log10(np.abs(Le) + 1e-300), color="0.72", lw=0.35)
-    ph = continuous_phase_deg(L)
-    ax.plot(ph, 20 * np.log10(np.abs(L) + 1e-300), lw=1.2, label="nominal")
-    lo, hi = np.floor(ph.min() / 360) * 360 - 180, np.ceil(ph.max() / 360) * 360 + 180
-    gm, pm = crit.rigid_gain_margin_db, crit.rigid_phase_margin_deg
-    for p in np.arange(lo, hi + 1, 360):
-        ax.fill([p - pm, p, p + pm, p], [0, gm, 0, -gm], color="tab:red", alpha=0.3, lw=0)
-        ax.plot(p, 0, "r+")
-    ax.set_ylim(max(-60.0, ax.get_ylim()[0]), min(60.0, ax.get_ylim()[1]))
-    ax.set_xlabel("phase, deg (continuous)")
-    ax.set_ylabel("gain, dB")
-    ax.set_title(title, fontsize=10)
-    ax.legend(fontsize=8, loc="upper right")
-    _grid_axes(ax)
-    return fig
-
-
-def dispersion_figure(disp: DispersionResult, title: str):
-    """Scatter of the dispersed margins: rigid phase against aero gain margin, and each
-    bending mode's margin minus requirement against its frequency factor; unstable cases red."""
-    bm = disp.margins
-    stable = disp.stability.stable
-    fig = MplFigure(figsize=(10, 4.6), layout="constrained")
-    a1, a2 = fig.subplots(1, 2)
-    for mask, color, label in ((stable, "tab:blue", "closed loop stable"), (~stable, "tab:red", "unstable")):
-        a1.plot(bm.aero_gain_margin_db[mask], bm.rigid_phase_margin_deg[mask], ".", color=color, ms=4,
-                label=f"{label} ({int(mask.sum())})")
-    a1.plot(bm.aero_gain_margin_db[0], bm.rigid_phase_margin_deg[0], "k*", ms=10, label="nominal")
-    a1.axvline(bm.criteria.aero_gain_margin_db, color="k", lw=0.7, ls="--")
-    a1.axhline(bm.criteria.rigid_phase_margin_deg, color="k", lw=0.7, ls="--")
-    a1.set_xlabel("aero gain margin, dB")
-    a1.set_ylabel("rigid phase margin, deg")
-    a1.legend(fontsize=7)
-    slack = bm.mode_margin()
-    fac = np.asarray(disp.cases.factors["bending_frequency"])
-    kinds = bm.modes.kinds
-    k_b = [k for k, kind in enumerate(kinds) if kind != "slosh"]
-    for j, k in enumerate(k_b):
-        a2.plot(fac[:, j], slack[:, k], ".", ms=3, label=bm.modes.names[k])
-    a2.axhline(0, color="k", lw=0.7, ls="--")
-    a2.set_xlabel("bending frequency factor")
-    a2.set_ylabel("margin minus required (dB or deg)")
-    a2.legend(fontsize=7)
-    for ax in (a1, a2):
-        _grid_axes(ax)
-    fig.suptitle(title, fontsize=10)
-    return fig
+    return plot_response_with_masks(req, flt.response, extra={"float32 sections": f32.response}, title=title,
+                                    frequency_hz=np.geomspace(lo, hi, 1500), label="designed (double)")
 
 
 # ------------------------------------------------------------------ tables
@@ -516,10 +360,11 @@ def _report(study, vehicle, s, targets, table1, derived, designs, names, chosen_
                          f"{'met' if res.passed else 'NOT met'} by the shipped sections"
                          f" ({'and' if res.passed_float32 else 'but not'} after float32 rounding). "
                          f"Binding rows: {binding}."),
-               Figure(filter_response_figure(req, res, f"{names[key]}: response and requirement masks"),
+               Figure(_response_figure(req, res, f"{names[key]}: response and requirement masks"),
                       f"{names[key]}: gain and continuous phase with the requirement masks (shaded: forbidden), "
                       "exact and after float32 rounding of the sections.", f"{label}-response"),
-               Figure(pole_zero_figure(res, f"{names[key]}: pole-zero map and sectors"),
+               Figure(plot_pole_zero_map(res.filter.zeros(), res.filter.poles(), res.settings.bounds,
+                                         title=f"{names[key]}: pole-zero map and sectors"),
                       f"{names[key]}: zeros, poles, unit circle and the design sectors (seed 000 Fig. 1).",
                       f"{label}-pole-zero"),
                coefficient_table(res.filter, label=f"{label}-coefficients"),
@@ -537,8 +382,11 @@ def _report(study, vehicle, s, targets, table1, derived, designs, names, chosen_
         chosen_triple = filtered[t][chosen_name]
         f_u, L_u = _loop_on_grid(unfiltered[t])
         f_c, L_c = _loop_on_grid(chosen_triple)
-        sec4.append(Figure(loop_bode_figure([("no bending filter", f_u, L_u), (chosen_name, f_c, L_c)],
-                                            chosen_triple[0], target_at.get(t), f"{t}: open loop (seed 000 Eq. 7)"),
+        target = target_at.get(t)
+        point = None if target is None else (target.frequency_hz, 20 * np.log10(target.r),
+                                             f"Eq. 9 point ({target.mode})")
+        sec4.append(Figure(bode_figure(f_c, L_c, chosen_triple[0], f"{t}: open loop (seed 000 Eq. 7)",
+                                       label=chosen_name, others=[("no bending filter", f_u, L_u)], point=point),
                            f"{t}: open-loop gain and continuous phase without and with the {chosen_name}; vertical "
                            "lines mark each crossing of the filtered loop (green: margin > 0, red: < 0).",
                            f"bode-{t.replace('_', '-')}"))
@@ -548,7 +396,8 @@ def _report(study, vehicle, s, targets, table1, derived, designs, names, chosen_
             idx = np.linspace(1, Ld.shape[0] - 1, min(_NICHOLS_CASES, Ld.shape[0] - 1)).astype(int) \
                 if Ld.shape[0] > 1 else []
             extra = [(fd[i], Ld[i]) for i in idx]
-        sec4.append(Figure(nichols_figure(f_c, L_c, crit[t], f"{t}: Nichols chart, {chosen_name}", extra),
+        sec4.append(Figure(nichols_figure(f_c, L_c, crit[t].rigid_gain_margin_db, crit[t].rigid_phase_margin_deg,
+                                          f"{t}: Nichols chart, {chosen_name}", extra),
                            f"{t}: Nichols chart with the {chosen_name}, exclusion zones ±"
                            f"{crit[t].rigid_gain_margin_db:g} dB × ±{crit[t].rigid_phase_margin_deg:g} deg about the "
                            "critical points" + (f"; {len(extra)} dispersed loops in grey" if extra else "") + ".",

@@ -31,6 +31,7 @@ import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from ._toml import TomlTable
 from .errors import InputFileError
 
 __all__ = [
@@ -283,31 +284,10 @@ class Vehicle:
 
 
 # ---------------------------------------------------------------------- reading
-class _Table:
-    """A TOML table with the file and dotted place, for checked access."""
+class _Table(TomlTable):
+    """A vehicle-file table with the file and dotted place, for checked access."""
 
-    def __init__(self, data: dict, path: str, place: str):
-        if not isinstance(data, dict):
-            raise InputFileError(path, place, f"must be a table, got {type(data).__name__}")
-        self.data, self.path, self.place = data, path, place
-        self.used: set[str] = set(_TEXT_KEYS)
-
-    def key(self, k: str) -> str:
-        return f"{self.place}.{k}" if self.place else k
-
-    def error(self, k: str | None, problem: str) -> InputFileError:
-        return InputFileError(self.path, self.key(k) if k else self.place, problem)
-
-    def has(self, k: str) -> bool:
-        return k in self.data
-
-    def raw(self, k: str, default=...):
-        self.used.add(k)
-        if k not in self.data:
-            if default is ...:
-                raise self.error(k, "missing key")
-            return default
-        return self.data[k]
+    FREE_KEYS = frozenset(_TEXT_KEYS)
 
     def number(self, k: str, default=..., *, lo=None, hi=None, lo_open=False, hi_open=False) -> float:
         v = self.raw(k, default)
@@ -337,20 +317,6 @@ class _Table:
             raise self.error(k, f"must be true or false, got {v!r}")
         return v
 
-    def text(self, k: str, default=..., choices=None) -> str:
-        v = self.raw(k, default)
-        if v is None:
-            return v
-        if not isinstance(v, str):
-            raise self.error(k, f"must be a string, got {v!r}")
-        if choices is not None and v not in choices:
-            raise self.error(k, f"must be one of {', '.join(choices)}; got {v!r}")
-        return v
-
-    def sub(self, k: str, default=...) -> _Table:
-        v = self.raw(k, default)
-        return _Table(v, self.path, self.key(k))
-
     def number_map(self, k: str, names, default=..., *, complete: bool, what: str) -> dict:
         """A table of ``name = number`` whose names must be in ``names`` (all of them if ``complete``)."""
         t = self.sub(k, default)
@@ -364,12 +330,6 @@ class _Table:
             if missing:
                 raise t.error(missing[0], f"missing key (every {what} needs a value)")
         return out
-
-    def finish(self):
-        """Unknown keys are errors: nothing in a vehicle file is silently ignored."""
-        for k in self.data:
-            if k not in self.used:
-                raise self.error(k, "unknown key")
 
 
 def _array_of_tables(parent: _Table, k: str, required: bool) -> list[_Table]:

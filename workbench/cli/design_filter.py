@@ -18,37 +18,15 @@ from ..filters import Filter
 from ..goal_attainment import design_filter, design_filter_auto_order
 from ..implementation import round_sections
 from ..requirements import read_requirements
+from ._args import integer, non_negative_int, positive_int
 
 
 def _order(text: str):
     if text == "auto":
         return "auto"
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an even integer or 'auto', got {text!r}") from None
+    n = integer(text, "an even integer or 'auto'")
     if n <= 0 or n % 2:
         raise argparse.ArgumentTypeError(f"must be a positive even integer or 'auto', got {n}")
-    return n
-
-
-def _positive(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {n}")
-    return n
-
-
-def _seed(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text!r}") from None
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {n}")
     return n
 
 
@@ -66,9 +44,10 @@ def add_parser(sub) -> None:
                    help="output folder, replaced as a whole (default: <requirements stem>_filter)")
     p.add_argument("--order", type=_order, metavar="N|auto",
                    help="even filter order, or 'auto' for the lowest order that passes (default: meta.order)")
-    p.add_argument("--starts", type=_positive, metavar="N", help="multi-start points (default: [design].starts or 12)")
-    p.add_argument("--seed", type=_seed, metavar="S", help="multi-start seed (default: [design].seed or 0)")
-    p.add_argument("--workers", type=_positive, metavar="N", help="processes for the multi-start (default: 2)")
+    p.add_argument("--starts", type=positive_int, metavar="N",
+                   help="multi-start points (default: [design].starts or 12)")
+    p.add_argument("--seed", type=non_negative_int, metavar="S", help="multi-start seed (default: [design].seed or 0)")
+    p.add_argument("--workers", type=positive_int, metavar="N", help="processes for the multi-start (default: 2)")
     p.set_defaults(func=run)
 
 
@@ -82,13 +61,16 @@ def run(args) -> int:
     with atomic_directory(outdir) as tmp:
         result.write_files(tmp)
         # figures are drawn here, not by the library (layering: only the CLI imports figures)
+        from ..figures import save_figure
         from ..figures.bending_filter import plot_pole_zero_map, plot_response_with_masks
         zeros, poles, _ = result.filter.zpk()
-        plot_pole_zero_map(zeros, poles, result.settings.bounds, tmp / "pole_zero_map.png",
-                           title=f"order {result.order}: zeros, poles and sectors")
+        save_figure(plot_pole_zero_map(zeros, poles, result.settings.bounds,
+                                       title=f"order {result.order}: zeros, poles and sectors"),
+                    tmp / "pole_zero_map.png", dpi=120)
         rounded = Filter(round_sections(list(result.filter.sections), "float32"))
-        plot_response_with_masks(req, result.filter.response, tmp / "response.png",
-                                 extra={"4th-order sections, float32": rounded.response})
+        save_figure(plot_response_with_masks(req, result.filter.response,
+                                             extra={"4th-order sections, float32": rounded.response}),
+                    tmp / "response.png", dpi=120)
     print(result.summary())
     print(f"wrote {outdir}/ (filter.json, requirements.csv, summary.txt, design_log.json, "
           "pole_zero_map.png, response.png)")

@@ -89,10 +89,11 @@ def run(args) -> int:
     with atomic_directory(args.out) as tmp:
         files = result.save(tmp)
         if not args.no_figures:
+            from ..figures import save_figure
             from ..figures.envelopes import plot_envelopes, plot_phase_table
 
-            files.append(plot_envelopes(result, Path(tmp) / "envelopes.png"))
-            files.append(plot_phase_table(result, Path(tmp) / "phase_table.png"))
+            files.append(save_figure(plot_envelopes(result), Path(tmp) / "envelopes.png", dpi=110))
+            files.append(save_figure(plot_phase_table(result), Path(tmp) / "phase_table.png", dpi=110))
     print(result.table_text(), end="")
     lags = ", ".join(f"{n} {v:.3f}" for n, v in zip(result.outputs, result.phase_lag_deg, strict=True))
     print(f"{result.method}: phase lag at {result.crossover_hz:g} Hz (deg): {lags}")

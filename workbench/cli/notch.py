@@ -20,7 +20,6 @@ filters (exact where the data is complex), 1 otherwise, 2 on bad input.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -32,18 +31,7 @@ from ..loops import DEFAULT_REQUIRED_MARGIN_DB
 from ..notch_design import NotchSpec, path_envelopes
 from ..sct_hdf5 import read_sct
 from ..section_study import section_study, verify_margins
-
-
-def _sections(text: str):
-    if text == "auto":
-        return "auto"
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer or 'auto', got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer or 'auto', got {text!r}")
-    return n
+from ._args import positive_int_or_auto
 
 
 def add_parser(sub) -> None:
@@ -57,7 +45,7 @@ def add_parser(sub) -> None:
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUT", help="output folder (replaced whole)")
     p.add_argument("--envelopes", type=Path, metavar="ENV.h5",
                    help="attenuation envelopes (workbench envelopes.h5); default: computed from DATA.h5")
-    p.add_argument("--sections", type=_sections, default="auto", metavar="N|auto",
+    p.add_argument("--sections", type=positive_int_or_auto, default="auto", metavar="N|auto",
                    help="sections per path, or 'auto': study N = 1..--max-sections and apply the rule")
     p.add_argument("--max-sections", type=int, default=8, metavar="N", help="largest N of the study (default 8)")
     p.add_argument("--min-improvement-deg", type=float, default=0.1, metavar="DEG",
@@ -145,14 +133,15 @@ def run(args) -> int:
         if computed:
             env_set.save(tmp / "envelopes")
         if not args.no_figures:
+            from ..figures import save_figure
             from ..figures.notch import plot_filters_vs_envelopes, plot_margins, plot_phase_lag_study, plot_sections
 
             by_name = {e.name: e for e in envs}
-            plot_filters_vs_envelopes(design, by_name, tmp / "fig3_filters.png")
+            save_figure(plot_filters_vs_envelopes(design, by_name), tmp / "fig3_filters.png", dpi=110)
             for name, d in design.paths.items():
-                plot_sections(d, by_name[name], tmp / f"fig4_sections_{name}.png")
-            plot_margins(check, tmp / "fig5_margins.png")
-            plot_phase_lag_study(study, tmp / "fig6_phase_lag.png")
+                save_figure(plot_sections(d, by_name[name]), tmp / f"fig4_sections_{name}.png", dpi=110)
+            save_figure(plot_margins(check), tmp / "fig5_margins.png", dpi=110)
+            save_figure(plot_phase_lag_study(study), tmp / "fig6_phase_lag.png", dpi=110)
 
     print()
     print(study.table())

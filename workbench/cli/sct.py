@@ -148,18 +148,20 @@ def run_margins(args) -> int:
     if args.csv:
         result.save_csv(args.csv)
     if args.figure:
+        from ..figures import save_figure
         from ..figures.sct import plot_margins
 
         stem = args.figure.with_suffix("")
         for point in ("sensor", "actuator"):
-            plot_margins(result, f"{stem}_{point}{args.figure.suffix or '.png'}", point)
+            save_figure(plot_margins(result, point), f"{stem}_{point}{args.figure.suffix or '.png'}", dpi=120)
     return 0 if result.passed else 1
 
 
 def run_plot(args) -> int:
+    from ..figures import save_figure
     from ..figures.sct import plot_sct_responses
 
     data = read_sct(args.data)
-    path = plot_sct_responses(data, args.input or data.inputs[0], args.output)
+    path = save_figure(plot_sct_responses(data, args.input or data.inputs[0]), args.output, dpi=120)
     print(f"wrote {path}")
     return 0

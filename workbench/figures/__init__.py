@@ -1,1 +1,23 @@
-"""Figures (matplotlib), one module per capability; used by the CLI and the reports."""
+"""Figures (matplotlib), one module per capability; used by the CLI and the reports.
+
+Every figure function builds and returns a :class:`matplotlib.figure.Figure`
+(no pyplot state, so nothing leaks between calls and the reports can embed the
+figure as vector graphics); the CLI writes it with :func:`save_figure`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .._files import atomic_path
+
+__all__ = ["save_figure"]
+
+
+def save_figure(fig, path, dpi: int = 150) -> Path:
+    """Write ``fig`` to ``path`` atomically (temporary file moved into place); the format
+    follows the suffix (PNG/PDF/SVG), PNG where there is none.  Returns ``path``."""
+    path = Path(path)
+    with atomic_path(path, suffix=path.suffix or ".png") as tmp:
+        fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".") or "png")
+    return path

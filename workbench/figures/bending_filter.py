@@ -6,21 +6,16 @@
   frequency (log axis, Hz) with every requirement row drawn as a shaded forbidden
   region (Fig. 2); optional extra responses (e.g. after float32 rounding).
 
-matplotlib with the Agg backend; figures are saved to a file and closed.
+Each returns a :class:`matplotlib.figure.Figure` (no pyplot state); the CLI writes
+it with :func:`workbench.figures.save_figure`, the launch-vehicle study embeds it.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
+import numpy as np
+from matplotlib.figure import Figure
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .._files import atomic_path  # noqa: E402
-from ..requirements import Requirements, continuous_phase_deg  # noqa: E402
+from ..requirements import Requirements, continuous_phase_deg
 
 __all__ = ["plot_pole_zero_map", "plot_response_with_masks"]
 
@@ -38,15 +33,15 @@ def _sector(ax, radius, angle_rad, color, label):
         ax.fill(xs, ys, color=color, alpha=0.15, lw=0.8, ec=color, label=label if sign == 1 else None)
 
 
-def plot_pole_zero_map(zeros, poles, bounds, path, *, title: str = "", zoom: bool = True) -> Path:
-    """Save the z-plane map: unit circle, sectors of ``bounds`` (a
+def plot_pole_zero_map(zeros, poles, bounds, *, title: str = "", zoom: bool = True) -> Figure:
+    """The z-plane map: unit circle, sectors of ``bounds`` (a
     :class:`workbench.zplane.SectorBounds`), zeros and poles.  With ``zoom`` a second
     panel magnifies the region near ``z = 1`` where bending-filter roots cluster."""
     zeros = np.asarray(zeros, complex)
     poles = np.asarray(poles, complex)
     panels = 2 if zoom else 1
-    fig, axes = plt.subplots(1, panels, figsize=(6 * panels, 5.6))
-    axes = np.atleast_1d(axes)
+    fig = Figure(figsize=(6 * panels, 5.6), layout="tight")
+    axes = np.atleast_1d(fig.subplots(1, panels))
     for n, ax in enumerate(axes):
         t = np.linspace(0, 2 * np.pi, 721)
         ax.plot(np.cos(t), np.sin(t), color="k", lw=0.8)
@@ -75,13 +70,13 @@ def plot_pole_zero_map(zeros, poles, bounds, path, *, title: str = "", zoom: boo
             ax.set_xlim(1.02 - span, 1.02)
             ax.set_ylim(-span / 2, span / 2)
             ax.set_title("near z = 1")
-    fig.tight_layout()
-    return _save(fig, path)
+    return fig
 
 
-def plot_response_with_masks(requirements: Requirements, response, path, *, extra: dict | None = None,
-                             title: str = "", frequency_hz=None) -> Path:
-    """Save gain and phase of ``response`` (``f_hz -> complex``) with the requirement masks.
+def plot_response_with_masks(requirements: Requirements, response, *, extra: dict | None = None,
+                             title: str = "", frequency_hz=None, label: str = "filter") -> Figure:
+    """Gain and phase of ``response`` (``f_hz -> complex``, drawn solid as ``label``) with the
+    requirement masks.
 
     ``extra`` maps a label to another response callable drawn dashed (e.g. the
     float32-rounded sections).  The frequency axis spans the requirement rows and
@@ -94,8 +89,9 @@ def plot_response_with_masks(requirements: Requirements, response, path, *, extr
             hi = min(hi, 0.999 * requirements.nyquist_hz)
         frequency_hz = np.geomspace(lo, hi, 2000)
     f = np.asarray(frequency_hz, float)
-    fig, (ag, ap) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
-    curves = {"filter": (response, "-")}
+    fig = Figure(figsize=(8, 7), layout="tight")
+    ag, ap = fig.subplots(2, 1, sharex=True)
+    curves = {label: (response, "-")}
     for k, fn in (extra or {}).items():
         curves[k] = (fn, "--")
     for label, (fn, ls) in curves.items():
@@ -130,13 +126,5 @@ def plot_response_with_masks(requirements: Requirements, response, path, *, extr
     ap.set_ylabel("phase, deg (continuous, 0 at DC)")
     ap.set_xlabel("frequency, Hz")
     ap.grid(True, which="both", alpha=0.3)
-    fig.tight_layout()
-    return _save(fig, path)
+    return fig
 
-
-def _save(fig, path) -> Path:
-    path = Path(path)
-    with atomic_path(path, suffix=path.suffix) as tmp:
-        fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    return path

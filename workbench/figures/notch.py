@@ -1,43 +1,29 @@
-"""Notch-design figures in the style of seed 001, Figs. 3-6 (Agg backend, atomic files).
+"""Notch-design figures in the style of seed 001, Figs. 3-6.
 
 * :func:`plot_filters_vs_envelopes` -- Fig. 3: each path's envelope (dashed) and
   designed filter gain (solid);
 * :func:`plot_sections` -- Fig. 4: the gain of every section of one path's filter;
+  :func:`plot_all_sections` -- the same, one panel a path;
 * :func:`plot_margins` -- Fig. 5: broken-loop gain against frequency at the sensor
   and actuator points with the designed filters (exact solid, bound dotted) and
-  the required margin;
+  the required margin, optionally the loops without filters (thin grey);
 * :func:`plot_phase_lag_study` -- Fig. 6: lag at the crossover against the number
   of sections, with the Bode limit of the envelope as the floor.
+
+Each returns a :class:`matplotlib.figure.Figure` (no pyplot state); the CLI writes
+it with :func:`workbench.figures.save_figure`, the aircraft study embeds it.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
+from matplotlib.figure import Figure
 
-from .._files import atomic_path
 from ..notch_design import NotchDesign, PathDesign, PathEnvelope
 from ..section_study import MarginCheck, SectionStudy
 
-__all__ = ["plot_filters_vs_envelopes", "plot_sections", "plot_margins", "plot_phase_lag_study"]
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig, path) -> Path:
-    path = Path(path)
-    with atomic_path(path, suffix=path.suffix or ".png") as tmp:
-        fig.savefig(tmp, format=(path.suffix.lstrip(".") or "png"), dpi=110)
-    _pyplot().close(fig)
-    return path
+__all__ = ["plot_filters_vs_envelopes", "plot_sections", "plot_all_sections", "plot_margins",
+           "plot_phase_lag_study"]
 
 
 def _plot_grid(envelope: PathEnvelope, design: PathDesign) -> np.ndarray:
@@ -46,11 +32,11 @@ def _plot_grid(envelope: PathEnvelope, design: PathDesign) -> np.ndarray:
     return np.unique(np.concatenate([np.geomspace(f[0], f[-1], 3000), f, fr[(fr > f[0]) & (fr < f[-1])]]))
 
 
-def plot_filters_vs_envelopes(design: NotchDesign, envelopes: dict[str, PathEnvelope], path) -> Path:
+def plot_filters_vs_envelopes(design: NotchDesign, envelopes: dict[str, PathEnvelope]) -> Figure:
     """Fig. 3: designed filter gain (solid) against the required attenuation envelope (dashed), per path."""
-    plt = _pyplot()
     names = list(design.paths)
-    fig, axes = plt.subplots(len(names), 1, figsize=(8, 2.2 * len(names) + 0.6), sharex=True, squeeze=False)
+    fig = Figure(figsize=(8, 2.2 * len(names) + 0.6), layout="tight")
+    axes = fig.subplots(len(names), 1, sharex=True, squeeze=False)
     for ax, name in zip(axes[:, 0], names, strict=True):
         d, env = design.paths[name], envelopes[name]
         f = _plot_grid(env, d)
@@ -65,15 +51,12 @@ def plot_filters_vs_envelopes(design: NotchDesign, envelopes: dict[str, PathEnve
         ax.grid(True, which="both", lw=0.3)
         ax.legend(fontsize=7, loc="lower left")
     axes[-1, 0].set_xlabel("frequency, Hz")
-    fig.tight_layout()
-    return _save(fig, path)
+    return fig
 
 
-def plot_sections(design: PathDesign, envelope: PathEnvelope, path) -> Path:
-    """Fig. 4: the gain of each section of one path's filter, their cascade and the envelope."""
-    plt = _pyplot()
+def _draw_sections(ax, design: PathDesign, envelope: PathEnvelope, title: str) -> None:
+    """Fig. 4 on one axes: each section's gain, the cascade, the envelope and the 10 dB line."""
     f = _plot_grid(envelope, design)
-    fig, ax = plt.subplots(figsize=(8, 4.2))
     for k, (sec, prm) in enumerate(zip(design.filter.sections, design.parameters, strict=True)):
         g = 20 * np.log10(np.abs(sec.response(f)))
         ax.semilogx(f, g, lw=0.9, label=f"F{k + 1} ({prm['domain']}) wn {prm['wn_hz']:.2f} Hz")
@@ -83,21 +66,46 @@ def plot_sections(design: PathDesign, envelope: PathEnvelope, path) -> Path:
     ax.set_ylim(min(float(envelope.max_gain_db.min()), -3.0) - 6.0, 12.0)
     ax.set_xlabel("frequency, Hz")
     ax.set_ylabel("gain, dB")
-    ax.set_title(f"{design.name}: individual filter sections (0 dB at low frequency; each below 10 dB)",
-                 fontsize=9)
+    ax.set_title(title, fontsize=9)
     ax.grid(True, which="both", lw=0.3)
     ax.legend(fontsize=6, ncol=2, loc="lower left")
-    fig.tight_layout()
-    return _save(fig, path)
 
 
-def plot_margins(check: MarginCheck, path) -> Path:
-    """Fig. 5: broken-loop gain (dB) per loop, worst over configurations, sensor and actuator points."""
-    plt = _pyplot()
-    fig, axes = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+def plot_sections(design: PathDesign, envelope: PathEnvelope) -> Figure:
+    """Fig. 4: the gain of each section of one path's filter, their cascade and the envelope."""
+    fig = Figure(figsize=(8, 4.2), layout="tight")
+    _draw_sections(fig.subplots(), design, envelope,
+                   f"{design.name}: individual filter sections (0 dB at low frequency; each below 10 dB)")
+    return fig
+
+
+def plot_all_sections(design: NotchDesign, envelopes: dict[str, PathEnvelope]) -> Figure:
+    """Fig. 4 for every path of ``design``, one panel a path (``envelopes`` by path name)."""
+    names = list(design.paths)
+    fig = Figure(figsize=(8, 3.2 * len(names) + 0.6), layout="tight")
+    axes = fig.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
+    for ax, name in zip(axes, names, strict=True):
+        _draw_sections(ax, design.paths[name], envelopes[name], f"{name}: individual filter sections")
+        if ax is not axes[-1]:
+            ax.set_xlabel("")
+    return fig
+
+
+def plot_margins(check: MarginCheck, unfiltered=None) -> Figure:
+    """Fig. 5: broken-loop gain (dB) per loop, worst over configurations, sensor and actuator points;
+    ``unfiltered`` (a :class:`~workbench.loops.GainStabilizationResult` without the filters) is
+    drawn thin grey under them."""
+    fig = Figure(figsize=(8, 7), layout="tight")
+    axes = fig.subplots(2, 1, sharex=True)
     lo, hi = check.exact.band_hz
     req = check.exact.required_margin_db
     for ax, point in zip(axes, ("sensor", "actuator"), strict=True):
+        if unfiltered is not None:
+            g0 = next(x for x in unfiltered.gains if x.point == point)
+            with np.errstate(divide="ignore"):
+                db0 = np.where(g0.valid, g0.gain_db, np.nan).max(axis=0)
+            for i in range(db0.shape[1]):
+                ax.semilogx(g0.frequency_hz, db0[:, i], color="0.75", lw=0.5, label="no filters" if i == 0 else None)
         for res, style, tag in ((check.exact, "-", "exact"), (check.bound, ":", "bound")):
             g = next(x for x in res.gains if x.point == point)
             with np.errstate(divide="ignore"):
@@ -114,14 +122,13 @@ def plot_margins(check: MarginCheck, path) -> Path:
         ax.grid(True, which="both", lw=0.3)
         ax.legend(fontsize=6, ncol=3, loc="lower left")
     axes[-1].set_xlabel("frequency, Hz")
-    fig.tight_layout()
-    return _save(fig, path)
+    return fig
 
 
-def plot_phase_lag_study(study: SectionStudy, path) -> Path:
+def plot_phase_lag_study(study: SectionStudy) -> Figure:
     """Fig. 6: lag at the crossover against the number of sections per path, Bode limit dashed."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig = Figure(figsize=(7, 4.5), layout="tight")
+    ax = fig.subplots()
     chosen = study.chosen
     for i, (name, ds) in enumerate(study.designs.items()):
         n = [d.n_sections for d in ds]
@@ -138,5 +145,4 @@ def plot_phase_lag_study(study: SectionStudy, path) -> Path:
                  fontsize=9)
     ax.grid(True, lw=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    return _save(fig, path)
+    return fig

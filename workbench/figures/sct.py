@@ -1,16 +1,15 @@
 """SCT figures: response magnitudes per input (seed 001 Fig. 1 style) and
 broken-loop gain against frequency per loop (seed 001 Fig. 5 style).
 
-Agg backend, written to a file atomically; nothing is shown on screen.
+Each returns a :class:`matplotlib.figure.Figure` (no pyplot state); the CLI writes
+it with :func:`workbench.figures.save_figure`, the aircraft study embeds it.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
+from matplotlib.figure import Figure
 
-from .._files import atomic_path
 from ..errors import ValidationError
 from ..loops import GainStabilizationResult
 from ..sct_hdf5 import SCTData
@@ -18,35 +17,18 @@ from ..sct_hdf5 import SCTData
 __all__ = ["plot_sct_responses", "plot_margins"]
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig, path) -> Path:
-    path = Path(path)
-    with atomic_path(path, suffix=path.suffix or ".png") as tmp:
-        fig.savefig(tmp, format=(path.suffix.lstrip(".") or "png"), dpi=120)
-    _pyplot().close(fig)
-    return path
-
-
-def plot_sct_responses(data: SCTData, input_name: str, path) -> Path:
+def plot_sct_responses(data: SCTData, input_name: str) -> Figure:
     """Magnitude (dB) from one input to every output, worst case over the
     configurations (solid) and each configuration (thin), log frequency."""
     if input_name not in data.inputs:
         raise ValidationError(f"no input named {input_name!r} (have {list(data.inputs)})")
-    plt = _pyplot()
     j = data.inputs.index(input_name)
     f = data.frequency_hz
     mags = np.stack([np.abs(data.plant[c][:, :, j]) for c in data.configurations])  # [ncfg, nf, ny]
     with np.errstate(divide="ignore"):
         db = 20 * np.log10(mags)
-    fig, ax = plt.subplots(figsize=(8, 4.8))
+    fig = Figure(figsize=(8, 4.8), layout="tight")
+    ax = fig.subplots()
     for i, out in enumerate(data.outputs):
         line, = ax.semilogx(f, db[:, :, i].max(axis=0), lw=1.6, label=f"{input_name} to {out}")
         for k in range(db.shape[0]):
@@ -59,20 +41,19 @@ def plot_sct_responses(data: SCTData, input_name: str, path) -> Path:
                  "(thin: each configuration)", fontsize=10)
     ax.grid(True, which="both", lw=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    return _save(fig, path)
+    return fig
 
 
-def plot_margins(result: GainStabilizationResult, path, point: str = "actuator") -> Path:
+def plot_margins(result: GainStabilizationResult, point: str = "actuator") -> Figure:
     """Worst-over-configurations broken-loop gain (dB) per loop at one point,
     the -required line and the band; points where the bound is invalid marked."""
     gains = [g for g in result.gains if g.point == point]
     if not gains:
         raise ValidationError(f"the result holds no {point!r} loops")
     g = gains[0]
-    plt = _pyplot()
     f = g.frequency_hz
-    fig, ax = plt.subplots(figsize=(8, 4.8))
+    fig = Figure(figsize=(8, 4.8), layout="tight")
+    ax = fig.subplots()
     with np.errstate(divide="ignore"):
         db = np.where(g.valid, g.gain_db, np.nan)
     for i, loop in enumerate(g.loops):
@@ -90,5 +71,4 @@ def plot_margins(result: GainStabilizationResult, path, point: str = "actuator")
     ax.set_title(f"Loop-at-a-time gain at the {point} points ({filt}; x: bound invalid)")
     ax.grid(True, which="both", lw=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    return _save(fig, path)
+    return fig
