@@ -80,7 +80,6 @@ def test_infeasible_frequencies_exit_1_after_writing(tmp_path):
 def test_registered_in_the_console_command(data_file, tmp_path):
     from workbench.cli import main
 
-    if "envelopes" not in main.COMMAND_MODULES:
-        pytest.skip("the lead has not registered 'envelopes' in workbench.cli.main.COMMAND_MODULES yet")
+    assert "envelopes" in main.COMMAND_MODULES
     assert main.main(["envelopes", str(data_file), "--no-figures", "-o", str(tmp_path / "m")]) == 0
     assert main.main(["envelopes", str(tmp_path / "nope.h5"), "-o", str(tmp_path / "m2")]) == 2

@@ -7,6 +7,7 @@ from workbench.errors import ValidationError
 from workbench.filters import Filter, notch_section
 from workbench.loops import check_gain_stabilization
 from workbench.notch_design import NotchSpec, PathEnvelope
+from workbench.resources import data_path
 from workbench.sct_hdf5 import SCTData
 from workbench.section_study import choose_sections, section_study, verify_margins
 
@@ -88,14 +89,11 @@ def test_designed_filters_meet_the_margins_exact_and_bound():
 @pytest.mark.slow
 def test_generic_fighter_two_sections_meet_all_margins(tmp_path):
     """Whole chain on the shipped data set at N = 2 (the closing-note run uses N up to 8)."""
-    from pathlib import Path
 
     from workbench.envelopes import EnvelopeProblem, weighted_envelopes
     from workbench.sct_hdf5 import read_sct
 
-    path = Path(__file__).resolve().parents[1] / "data" / "generic_fighter_sct.h5"
-    if not path.exists():
-        pytest.skip("data/generic_fighter_sct.h5 not present")
+    path = data_path("generic_fighter_sct.h5")  # shipped with the package
     data = read_sct(path)
     env = weighted_envelopes(EnvelopeProblem.from_sct(data), np.ones(len(data.outputs)))
     study = section_study(env, 2, NotchSpec(n_starts=1))
