@@ -215,7 +215,9 @@ def test_eq9_puts_the_loop_on_the_target():
     fb = 0.95
     h, phase = required_rate_filter(loop, fb, r=3.0, phi_b_deg=-270.0)
     g = loop.plant_response(np.array([0]), np.array([fb]))[0]
-    L = loop.Kp[0] * g[0] + loop.Kd[0] * h * g[1]
+    att = loop.autopilot.attitude_filter
+    h_att = att.response(np.array([fb]))[0] if att else 1.0
+    L = loop.Kp[0] * h_att * g[0] + loop.Kd[0] * h * g[1]  # Eq. 7
     assert L == pytest.approx(3.0 * np.exp(-1.5j * np.pi), rel=1e-12)
     assert -360 < phase <= 0 and np.exp(1j * np.radians(phase)) == pytest.approx(h / abs(h))
 

@@ -201,7 +201,8 @@ def test_eq9_target_puts_the_open_loop_at_r_exp_j_phi_b():
         f = np.array([t.frequency_hz])
         L1 = loop.evaluate(0, f)[0]                        # H_rat = 1
         g = loop.plant_response(np.array([0]), f)[0]
-        L = ap.Kp * g[0] + ap.Kd_s * t.response * g[1]     # Eq. 7 with H_rat of Eq. 9 (no attitude filter)
+        h_att = ap.attitude_filter.response(f)[0] if ap.attitude_filter else 1.0
+        L = ap.Kp * h_att * g[0] + ap.Kd_s * t.response * g[1]  # Eq. 7 with H_rat of Eq. 9
         assert abs(L1) == pytest.approx(t.r, rel=1e-9)
         assert L == pytest.approx(t.r * np.exp(1j * np.radians(phi)), rel=1e-9)
         assert -360.0 < t.phase_deg <= 0.0
