@@ -300,7 +300,11 @@ class LoopModel:
             if filt is not None:
                 roots += [filt.poles(), filt.zeros()]
         z = self.plant_zeros()
-        roots.append(np.exp(z * self.T) if self.digital else z)
+        if self.digital:  # far-LHP/RHP zeros map outside any useful grid; keep the finite ones
+            with np.errstate(over="ignore", invalid="ignore"):
+                z = np.exp(z * self.T)
+            z = z[np.isfinite(z)]
+        roots.append(z)
         return np.concatenate(roots)
 
     def plant_zeros(self, case: int = 0) -> np.ndarray:

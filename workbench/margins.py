@@ -13,8 +13,9 @@ reports *every* crossing, not the single pair of numbers of a ``margin()`` call
   ``[-180, 180)`` deg, and the delay margin ``((phase + 180) mod 360) / (360 f)`` s;
 * crossings at 0 Hz and at the Nyquist frequency where ``L`` is real there.
 
-Crossings are located on a grid and refined on the model (vectorized Illinois
-regula falsi on ``log|L|`` and ``Im L / |L|`` over log-frequency), so their
+Crossings are located on a grid and refined on the model (Illinois regula falsi
+on ``log|L|`` and ``Im L / |L|`` over log-frequency; mode peaks by golden section),
+all brackets of all cases in lockstep with one model evaluation per step, so their
 frequencies do not depend on the grid.  They are then classified by frequency
 band (rigid body, each slosh and bending mode) against configurable criteria
 (defaults: rigid 6 dB / 30 deg; bending gain-stabilized 6 dB below critical,
@@ -105,25 +106,138 @@ def _wrap180(x):
     return (np.asarray(x) + 180.0) % 360.0 - 180.0
 
 
-def _illinois(fun, case, a, b, fa, fb, *, tol=1e-12, iters=80):
-    """Vectorized Illinois regula falsi: roots of ``fun(case, t)`` in brackets ``[a, b]``."""
-    a, b, fa, fb = (np.array(x, float) for x in (a, b, fa, fb))
-    active = np.ones(a.shape, bool)
+_GOLDEN_R = (np.sqrt(5) - 1) / 2
+_GOLDEN_STEPS = 40          # golden-section steps per mode peak
+_LOOKAHEAD_POINTS = 600     # at most this many speculative peak points per evaluate call
+
+
+def _root_value(kind: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The function whose root is a crossing: ``log|L|`` (kind 0, gain crossover) or
+    ``Im L / |L|`` (kind 1, phase crossover)."""
+    return np.where(kind == 0, np.log(np.abs(v) + 1e-300), v.imag / np.maximum(np.abs(v), 1e-300))
+
+
+def _golden_step(lo, hi, x1, x2, left, last: bool):
+    """One golden-section step for a maximum (``left``: it lies in ``[lo, x2]``) ->
+    the new bracket, its inner points and the point to evaluate next (the bracket's
+    midpoint after the ``last`` step), all in log-frequency."""
+    hi = np.where(left, x2, hi)
+    lo = np.where(left, lo, x1)
+    x1n = np.where(left, hi - _GOLDEN_R * (hi - lo), x2)
+    x2n = np.where(left, x1, lo + _GOLDEN_R * (hi - lo))
+    xe = 0.5 * (lo + hi) if last else np.where(left, x1n, x2n)
+    return lo, hi, x1n, x2n, xe
+
+
+def _refine_lockstep(evaluate: Evaluator, root_case, root_kind, ta, tb, peak_case=None, peak_a_hz=None,
+                     peak_b_hz=None, extra_case=None, extra_hz=None, *, tol: float = 1e-12, iters: int = 80):
+    """Refine every crossing bracket and every mode-peak bracket at once, with ONE
+    ``evaluate`` call per step (all points of all brackets of all cases together).
+
+    Roots: Illinois regula falsi on ``t = ln f`` in ``[ta, tb]`` of :func:`_root_value`
+    (per-bracket convergence ``|b - a| <= tol max(1, |b|)`` or an exact zero, at most
+    ``iters`` steps); the root is the last iterate, whose ``L`` is kept.  Peaks:
+    ``_GOLDEN_STEPS`` golden-section steps for the maximum of ``|L|`` on
+    ``[ln a, ln b]``; the peak is the final bracket's midpoint.  Golden section is
+    sequential, so each call evaluates *speculatively* the next ``d`` steps' points
+    for both outcomes of every undecided comparison (``2^d - 1`` points per peak,
+    ``d`` up to 4 while that stays under ``_LOOKAHEAD_POINTS``) and then replays the
+    steps on the values: the same points and result as plain golden section, in
+    ``~40/d`` calls.  The first call also evaluates the bracket ends and ``extra_hz``.
+
+    Returns ``(t_root, L_root, g_a, g_b, f_peak_hz, L_peak, L_extra)``, where ``g_a/g_b``
+    are the root function at the initial bracket ends.
+    """
+    root_case = np.asarray(root_case, int)
+    kind = np.asarray(root_kind, int)
+    a, b = np.array(ta, float), np.array(tb, float)
+    nr = a.size
+    L_root = np.zeros(nr, complex)
+    peak_case = np.zeros(0, int) if peak_case is None else np.asarray(peak_case, int)
+    npk = peak_case.size
+    lo = np.log(np.asarray(peak_a_hz, float)) if npk else np.zeros(0)
+    hi = np.log(np.asarray(peak_b_hz, float)) if npk else np.zeros(0)
+    x1, x2 = hi - _GOLDEN_R * (hi - lo), lo + _GOLDEN_R * (hi - lo)
+    f_peak, L_peak = np.exp(0.5 * (lo + hi)), np.zeros(npk, complex)
+    depth = 1
+    while depth < 4 and npk * (2 ** (depth + 1) - 1) <= _LOOKAHEAD_POINTS:
+        depth += 1
+    extra_case = np.zeros(0, int) if extra_case is None else np.asarray(extra_case, int)
+    extra_hz = np.zeros(0) if extra_hz is None else np.asarray(extra_hz, float)
+    state = {"step": 0, "lo": lo, "hi": hi, "x1": x1, "x2": x2, "f1": None, "f2": None}
+
+    def call(cases, f_hz):
+        """One evaluation: the points ``f_hz`` plus the speculative golden-section points."""
+        st = state
+        m = min(depth, _GOLDEN_STEPS - st["step"]) if npk and st["f1"] is not None else 0
+        if not m:
+            return evaluate(cases, f_hz) if f_hz.size else np.zeros(0, complex)
+        # enumerate: level l has 2^(l-1) branches (bit l-2 of the branch index: the step-l decision)
+        s_lo, s_hi, s_x1, s_x2 = (st[k][:, None] for k in ("lo", "hi", "x1", "x2"))
+        points, states = [], []
+        for lev in range(1, m + 1):
+            last = st["step"] + lev == _GOLDEN_STEPS
+            if lev == 1:
+                left = (st["f1"] > st["f2"])[:, None]
+            else:
+                s_lo, s_hi, s_x1, s_x2 = (np.concatenate([x, x], axis=1) for x in (s_lo, s_hi, s_x1, s_x2))
+                left = np.repeat([False, True], s_lo.shape[1] // 2)[None, :]
+            s_lo, s_hi, s_x1, s_x2, xe = _golden_step(s_lo, s_hi, s_x1, s_x2, left, last)
+            points.append(xe)
+            states.append((s_lo, s_hi, s_x1, s_x2))
+        xs = np.concatenate(points, axis=1)                                  # [npk, 2^m - 1]
+        v = evaluate(np.concatenate([cases, np.repeat(peak_case, xs.shape[1])]),
+                     np.concatenate([f_hz, np.exp(xs).ravel()]))
+        n = f_hz.size
+        vp = v[n:].reshape(npk, xs.shape[1])
+        # replay the m steps on the values: follow the branch of the actual decisions
+        r = np.arange(npk)
+        q = np.zeros(npk, int)
+        f1, f2 = st["f1"], st["f2"]
+        for lev in range(1, m + 1):
+            left = f1 > f2
+            if lev >= 2:
+                q = q + (2 ** (lev - 2)) * left
+            ve = vp[r, 2 ** (lev - 1) - 1 + q]
+            if st["step"] + lev == _GOLDEN_STEPS:
+                f_peak[:], L_peak[:] = np.exp(points[lev - 1][r, q]), ve
+            else:
+                fe = np.abs(ve)
+                f1, f2 = np.where(left, fe, f2), np.where(left, f1, fe)
+        lo_, hi_, x1_, x2_ = (x[r, q] for x in states[-1])
+        st.update(step=st["step"] + m, lo=lo_, hi=hi_, x1=x1_, x2=x2_, f1=f1, f2=f2)
+        return v[:n]
+
+    v = call(np.concatenate([root_case, root_case, peak_case, peak_case, extra_case]),
+             np.concatenate([np.exp(a), np.exp(b), np.exp(x1), np.exp(x2), extra_hz]))
+    state["f1"], state["f2"] = np.abs(v[2 * nr:2 * nr + npk]), np.abs(v[2 * nr + npk:2 * nr + 2 * npk])
+    L_extra = v[2 * nr + 2 * npk:]
+    g = _root_value(np.concatenate([kind, kind]), v[:2 * nr])
+    fa, fb = g[:nr].copy(), g[nr:].copy()
+    g_a, g_b = fa.copy(), fb.copy()
+    active = np.ones(nr, bool)
+
+    def peaks_left():
+        return npk > 0 and state["step"] < _GOLDEN_STEPS
+
     for _ in range(iters):
-        if not active.any():
+        if not active.any() and not peaks_left():
             break
         i = np.flatnonzero(active)
-        denom = fb[i] - fa[i]
-        c = np.where(denom != 0, b[i] - fb[i] * (b[i] - a[i]) / np.where(denom != 0, denom, 1.0),
-                     0.5 * (a[i] + b[i]))
-        fc = fun(case[i], c)
-        flip = fc * fb[i] < 0
-        a[i] = np.where(flip, b[i], a[i])
-        fa[i] = np.where(flip, fb[i], 0.5 * fa[i])
-        b[i], fb[i] = c, fc
-        done = (np.abs(b[i] - a[i]) <= tol * np.maximum(1.0, np.abs(b[i]))) | (fc == 0)
+        ai, bi, fai, fbi = a[i], b[i], fa[i], fb[i]
+        denom = fbi - fai
+        c = np.where(denom != 0, bi - fbi * (bi - ai) / np.where(denom != 0, denom, 1.0), 0.5 * (ai + bi))
+        vc = call(root_case[i], np.exp(c))
+        fc = _root_value(kind[i], vc)
+        flip = fc * fbi < 0
+        ai = np.where(flip, bi, ai)
+        a[i], fa[i] = ai, np.where(flip, fbi, 0.5 * fai)
+        b[i], fb[i], L_root[i] = c, fc, vc
+        done = (np.abs(c - ai) <= tol * np.maximum(1.0, np.abs(c))) | (fc == 0)
         active[i[done]] = False
-    return b
+    while peaks_left():                 # peaks left after the root iterations ran out
+        call(np.zeros(0, int), np.zeros(0))
+    return b, L_root, g_a, g_b, f_peak, L_peak, L_extra
 
 
 def _group_min(case: np.ndarray, value: np.ndarray, nc: int):
@@ -192,56 +306,61 @@ def find_crossings(frequency_hz: np.ndarray, L: np.ndarray, evaluate: Evaluator 
 
     Brackets come from sign changes on the grid (of ``log|L|``, and of ``Im L`` where
     ``Re L < 0``); ``evaluate(case, f)`` refines them on the model (without it, on
-    the data by log-frequency interpolation).  ``L_dc`` / ``L_nyquist [nc]`` add the
-    crossings at 0 Hz / at ``nyquist_hz`` where ``L`` is real and negative there.
-    Phase crossovers below ``min_gain_db`` (e.g. at a loop zero) are dropped.
+    the data by log-frequency interpolation), all brackets in lockstep.  ``L_dc`` /
+    ``L_nyquist [nc]`` add the crossings at 0 Hz / at ``nyquist_hz`` where ``L`` is
+    real and negative there.  Phase crossovers below ``min_gain_db`` (e.g. at a loop
+    zero) are dropped.
     """
     f = np.atleast_2d(np.asarray(frequency_hz, float))
     L = np.atleast_2d(np.asarray(L, complex))
     if f.shape != L.shape:
         raise ValidationError(f"find_crossings: grid {f.shape} and response {L.shape} differ")
-    nc, nf = L.shape
     if evaluate is None:
         evaluate = _interpolating_evaluator(f, L)
-    ph = continuous_phase_deg(L)
+    return _find_crossings(f, L, evaluate, L_dc=L_dc, L_nyquist=L_nyquist, nyquist_hz=nyquist_hz,
+                           min_gain_db=min_gain_db)[0]
+
+
+def _find_crossings(f, L, evaluate: Evaluator, *, L_dc=None, L_nyquist=None, nyquist_hz=None,
+                    min_gain_db: float = -100.0, peaks=None, extra=None, ph=None):
+    """:func:`find_crossings` on checked ``[nc, nf]`` arrays; ``peaks = (case, a_hz, b_hz)``
+    brackets of mode peaks and ``extra = (case, f_hz)`` points to evaluate are refined
+    in the same lockstep (:func:`_refine_lockstep`); ``ph`` is ``continuous_phase_deg(L)``
+    if the caller has it.  -> ``(crossings, f_peak_hz, L_peak, L_extra)``."""
+    nc, nf = L.shape
+    ph = continuous_phase_deg(L) if ph is None else ph
     logm = np.log(np.abs(L) + 1e-300)
     t = np.log(f)
     parts = []
-
-    def refine(rows, cols, fun):
-        ta, tb = t[rows, cols], t[rows, cols + 1]
-        fa, fb = fun(rows, ta), fun(rows, tb)
-        root = _illinois(fun, rows, ta, tb, fa, fb)
-        fr = np.exp(root)
-        Lr = evaluate(rows, fr)
-        # continuous phase: the grid's unwrapped phase at the left end plus the local change
-        phr = ph[rows, cols] + np.degrees(np.angle(Lr / L[rows, cols]))
-        return fr, Lr, phr, np.sign(fb - fa)
-
-    def gain_fun(rows, tt):
-        return np.log(np.abs(evaluate(rows, np.exp(tt))) + 1e-300)
-
-    def phase_fun(rows, tt):
-        v = evaluate(rows, np.exp(tt))
-        return v.imag / np.maximum(np.abs(v), 1e-300)
-
     neg = logm < 0
-    rows, cols = np.nonzero(neg[:, :-1] != neg[:, 1:])
-    if rows.size:
-        fr, Lr, phr, d = refine(rows, cols, gain_fun)
-        parts.append(Crossings(rows, np.zeros(rows.size, int), fr, 20 * np.log10(np.abs(Lr)), phr, d,
-                               np.zeros(rows.size, int)))
+    g_rows, g_cols = np.nonzero(neg[:, :-1] != neg[:, 1:])
     im_neg = L.imag < 0
     left = (L.real[:, :-1] < 0) | (L.real[:, 1:] < 0)
-    rows, cols = np.nonzero((im_neg[:, :-1] != im_neg[:, 1:]) & left)
-    if rows.size:
-        fr, Lr, phr, d = refine(rows, cols, phase_fun)
-        ok = Lr.real < 0
-        gdb = 20 * np.log10(np.abs(Lr) + 1e-300)
+    p_rows, p_cols = np.nonzero((im_neg[:, :-1] != im_neg[:, 1:]) & left)
+    rows = np.concatenate([g_rows, p_rows])
+    cols = np.concatenate([g_cols, p_cols])
+    kind = np.concatenate([np.zeros(g_rows.size, int), np.ones(p_rows.size, int)])
+    pk = (None, None, None) if peaks is None else peaks
+    ex = (None, None) if extra is None else extra
+    t_root, Lr, fa, fb, f_peak, L_peak, L_extra = _refine_lockstep(
+        evaluate, rows, kind, t[rows, cols], t[rows, cols + 1], *pk, *ex)
+    fr = np.exp(t_root)
+    # continuous phase: the grid's unwrapped phase at the left end plus the local change
+    phr = ph[rows, cols] + np.degrees(np.angle(Lr / L[rows, cols]))
+    d = np.sign(fb - fa)
+    g = kind == 0
+    if g.any():
+        parts.append(Crossings(rows[g], np.zeros(g.sum(), int), fr[g], 20 * np.log10(np.abs(Lr[g])), phr[g],
+                               d[g], np.zeros(g.sum(), int)))
+    p = ~g
+    if p.any():
+        rows_p, fr_p, Lr_p, phr_p, d_p = rows[p], fr[p], Lr[p], phr[p], d[p]
+        ok = Lr_p.real < 0
+        gdb = 20 * np.log10(np.abs(Lr_p) + 1e-300)
         ok &= gdb > min_gain_db
         # snap the continuous phase onto the critical line it crosses
-        phr = np.round((phr + 180.0) / 360.0) * 360.0 - 180.0
-        parts.append(Crossings(rows[ok], np.ones(ok.sum(), int), fr[ok], gdb[ok], phr[ok], d[ok],
+        phr_p = np.round((phr_p + 180.0) / 360.0) * 360.0 - 180.0
+        parts.append(Crossings(rows_p[ok], np.ones(ok.sum(), int), fr_p[ok], gdb[ok], phr_p[ok], d_p[ok],
                                np.zeros(ok.sum(), int)))
     for Le, where, col, fe in ((L_dc, 1, 0, 0.0), (L_nyquist, 2, -1, nyquist_hz)):
         if Le is None:
@@ -257,10 +376,10 @@ def find_crossings(frequency_hz: np.ndarray, L: np.ndarray, evaluate: Evaluator 
                                    np.full(r.size, where)))
     if not parts:
         e = np.zeros(0)
-        return Crossings(e.astype(int), e.astype(int), e, e, e, e, e.astype(int))
+        return Crossings(e.astype(int), e.astype(int), e, e, e, e, e.astype(int)), f_peak, L_peak, L_extra
     c = _concat(parts)
     order = np.lexsort((c.frequency_hz, c.case))
-    return c.take(order)
+    return c.take(order), f_peak, L_peak, L_extra
 
 
 def _interpolating_evaluator(f: np.ndarray, L: np.ndarray) -> Evaluator:
@@ -405,20 +524,22 @@ def compute_margins(frequency_hz, L, evaluate: Evaluator | None, modes: ModeSet,
     """
     f = np.atleast_2d(np.asarray(frequency_hz, float))
     L = np.atleast_2d(np.asarray(L, complex))
+    if f.shape != L.shape:
+        raise ValidationError(f"compute_margins: grid {f.shape} and response {L.shape} differ")
     nc, nf = L.shape
     if evaluate is None:
         evaluate = _interpolating_evaluator(f, L)
+
     def per_case(a):
         a = np.asarray(a, float)
         return np.broadcast_to(a.reshape((-1, modes.nm) if a.size else (1, 0)), (nc, modes.nm))
     modes = ModeSet(modes.names, modes.kinds, per_case(modes.frequency_hz), per_case(modes.damping_ratio))
-    cr = find_crossings(f, L, evaluate, L_dc=L_dc, L_nyquist=L_nyquist, nyquist_hz=nyquist_hz)
     lo, hi = modes.bands(criteria.mode_band_fraction)
     lo = np.broadcast_to(lo, (nc, modes.nm))
     hi = np.broadcast_to(hi, (nc, modes.nm))
-    gainx, phasex = cr.kind == 0, cr.kind == 1
 
-    # mode peaks: grid maximum inside each band, refined by golden section on the model
+    # mode peaks: grid maximum inside each band, refined on the model in the same
+    # lockstep as the crossings (one evaluate call per step for everything)
     nm = modes.nm
     pk_db = np.full((nc, nm), -np.inf)
     pk_f = np.full((nc, nm), np.nan)
@@ -426,9 +547,10 @@ def compute_margins(frequency_hz, L, evaluate: Evaluator | None, modes: ModeSet,
     pm_mode = np.full((nc, nm), np.inf)
     gi_mode = np.full((nc, nm), np.inf)
     gr_mode = np.full((nc, nm), np.inf)
+    peaks = extra = None
+    ph = continuous_phase_deg(L)
     if nm:
         mag = np.abs(L)
-        ph = continuous_phase_deg(L)
         inband = (f[:, None, :] >= lo[:, :, None]) & (f[:, None, :] <= hi[:, :, None])     # [nc, nm, nf]
         j = np.argmax(np.where(inband, mag[:, None, :], -1.0), axis=-1)                     # [nc, nm]
         has = inband.any(-1)
@@ -437,15 +559,18 @@ def compute_margins(frequency_hz, L, evaluate: Evaluator | None, modes: ModeSet,
         a = np.maximum(f[rows, np.maximum(jj - 1, 0)], lo.ravel())      # search inside the band only
         b = np.minimum(f[rows, np.minimum(jj + 1, nf - 1)], hi.ravel())
         b = np.maximum(a, b)
-        fpk = _golden_max(lambda ff: np.abs(evaluate(rows, ff)), a, b)
-        Lpk = evaluate(rows, fpk)
+        edges = [np.clip(edge.ravel(), f[rows, 0], f[rows, -1]) for edge in (lo, hi)]
+        peaks = (rows, a, b)
+        extra = (np.concatenate([rows, rows]), np.concatenate(edges))
+    cr, fpk, Lpk, L_edges = _find_crossings(f, L, evaluate, L_dc=L_dc, L_nyquist=L_nyquist,
+                                            nyquist_hz=nyquist_hz, peaks=peaks, extra=extra, ph=ph)
+    gainx, phasex = cr.kind == 0, cr.kind == 1
+    if nm:
         better = np.abs(Lpk) >= mag[rows, jj]
         fpk = np.where(better, fpk, f[rows, jj])
         Lpk = np.where(better, Lpk, L[rows, jj])
         # a maximum at a band edge (a neighbour's skirt) is taken exactly at the edge, not on the grid
-        for edge in (lo, hi):
-            fe = np.clip(edge.ravel(), f[rows, 0], f[rows, -1])
-            Le = evaluate(rows, fe)
+        for fe, Le in zip(edges, np.split(L_edges, 2), strict=True):
             take = np.abs(Le) > np.abs(Lpk)
             fpk, Lpk = np.where(take, fe, fpk), np.where(take, Le, Lpk)
             if take.any():        # the grid point next to the edge carries the continuous phase
@@ -470,15 +595,15 @@ def compute_margins(frequency_hz, L, evaluate: Evaluator | None, modes: ModeSet,
         return np.where(idx >= 0, fsel[np.maximum(idx, 0)] if fsel.size else np.nan, np.nan)
 
     if nm:
-        for k in range(nm):
-            mk = region == k
-            g = mk & gainx
-            v, _ = _group_min(cr.case[g], np.abs(cr.phase_margin_deg[g]), nc)
-            pm_mode[:, k] = np.minimum(v, lobe_pm[:, k])
-            g = mk & phasex & (cr.gain_db <= 0)
-            gi_mode[:, k], _ = _group_min(cr.case[g], -cr.gain_db[g], nc)
-            g = mk & phasex & (cr.gain_db > 0)
-            gr_mode[:, k], _ = _group_min(cr.case[g], cr.gain_db[g], nc)
+        # per (case, mode): the smallest margin of the crossings the mode owns
+        owned = region >= 0
+        g = owned & gainx
+        np.fmin.at(pm_mode, (cr.case[g], region[g]), np.abs(cr.phase_margin_deg[g]))
+        pm_mode = np.minimum(pm_mode, lobe_pm)
+        g = owned & phasex & (cr.gain_db <= 0)
+        np.fmin.at(gi_mode, (cr.case[g], region[g]), -cr.gain_db[g])
+        g = owned & phasex & (cr.gain_db > 0)
+        np.fmin.at(gr_mode, (cr.case[g], region[g]), cr.gain_db[g])
     incomplete = np.zeros(nc, bool)
     if continuous_time:
         incomplete = np.abs(L[:, -1]) >= 1.0
@@ -508,45 +633,31 @@ def _assign_regions(cr: Crossings, nc: int, band_lo, band_hi, pk_f, pk_db, lobe_
         return case + (np.clip(lf, lmin, lmax) - lmin) / (lmax - lmin + 1.0)
     g = cr.kind == 0
     gkey, gcase, gf, gpm = key(cr.case[g], logf[g]), cr.case[g], cr.frequency_hz[g], cr.phase_margin_deg[g]
-    cases = np.arange(nc)
+    cases = np.broadcast_to(np.arange(nc)[:, None], (nc, nm))
     lo = np.array(band_lo, float)
     hi = np.array(band_hi, float)
-    for k in range(nm):
-        fp = pk_f[:, k]
-        ok = np.isfinite(fp) & (pk_db[:, k] >= 0)
-        j = np.searchsorted(gkey, key(cases, np.log(np.where(ok, fp, 1.0))))
-        below = (j >= 1) & (gcase[np.maximum(j - 1, 0)] == cases) if gf.size else np.zeros(nc, bool)
-        above = (j < gf.size) & (gcase[np.minimum(j, gf.size - 1)] == cases) if gf.size else np.zeros(nc, bool)
-        f_lo = np.where(below, gf[np.maximum(j - 1, 0)] if gf.size else 0.0, 0.0)
-        f_hi = np.where(above, gf[np.minimum(j, gf.size - 1)] if gf.size else np.inf, np.inf)
-        lo[:, k] = np.where(ok, np.maximum(f_lo, fp / lobe_factor), lo[:, k])
-        hi[:, k] = np.where(ok, np.minimum(f_hi, fp * lobe_factor), hi[:, k])
-        if gf.size:   # the lobe's bracketing gain crossovers set the mode's phase margin
-            pm_lo = np.where(below & (f_lo >= fp / lobe_factor), np.abs(gpm[np.maximum(j - 1, 0)]), np.inf)
-            pm_hi = np.where(above & (f_hi <= fp * lobe_factor), np.abs(gpm[np.minimum(j, gf.size - 1)]), np.inf)
-            lobe_pm[:, k] = np.where(ok, np.minimum(pm_lo, pm_hi), np.inf)
+    fp = pk_f
+    ok = np.isfinite(fp) & (pk_db >= 0)
+    j = np.searchsorted(gkey, key(cases, np.log(np.where(ok, fp, 1.0))))          # [nc, nm]
+    if gf.size:
+        jb, ja = np.maximum(j - 1, 0), np.minimum(j, gf.size - 1)
+        below = (j >= 1) & (gcase[jb] == cases)
+        above = (j < gf.size) & (gcase[ja] == cases)
+        f_lo = np.where(below, gf[jb], 0.0)
+        f_hi = np.where(above, gf[ja], np.inf)
+    else:
+        below = above = np.zeros((nc, nm), bool)
+        f_lo, f_hi = np.zeros((nc, nm)), np.full((nc, nm), np.inf)
+    lo = np.where(ok, np.maximum(f_lo, fp / lobe_factor), lo)
+    hi = np.where(ok, np.minimum(f_hi, fp * lobe_factor), hi)
+    if gf.size:   # the lobe's bracketing gain crossovers set the mode's phase margin
+        pm_lo = np.where(below & (f_lo >= fp / lobe_factor), np.abs(gpm[jb]), np.inf)
+        pm_hi = np.where(above & (f_hi <= fp * lobe_factor), np.abs(gpm[ja]), np.inf)
+        lobe_pm = np.where(ok, np.minimum(pm_lo, pm_hi), np.inf)
     inside = (cr.frequency_hz[:, None] >= lo[cr.case]) & (cr.frequency_hz[:, None] <= hi[cr.case])
     dist = np.where(inside, np.abs(logf[:, None] - np.log(np.where(np.isfinite(pk_f), pk_f, 1.0))[cr.case]), np.inf)
     best = np.argmin(dist, axis=1)
     return np.where(np.isfinite(dist[np.arange(dist.shape[0]), best]), best, -1), lobe_pm
-
-
-def _golden_max(fun, a, b, iters: int = 40):
-    """Vectorized golden-section search for the maximum of ``fun`` on ``[a, b]`` (in log-frequency)."""
-    lo, hi = np.log(a), np.log(b)
-    r = (np.sqrt(5) - 1) / 2
-    x1, x2 = hi - r * (hi - lo), lo + r * (hi - lo)
-    f1, f2 = fun(np.exp(x1)), fun(np.exp(x2))
-    for _ in range(iters):
-        left = f1 > f2                       # the maximum lies in [lo, x2]
-        hi = np.where(left, x2, hi)
-        lo = np.where(left, lo, x1)
-        x1n = np.where(left, hi - r * (hi - lo), x2)
-        x2n = np.where(left, x1, lo + r * (hi - lo))
-        fe = fun(np.exp(np.where(left, x1n, x2n)))
-        f1, f2 = np.where(left, fe, f2), np.where(left, f1, fe)
-        x1, x2 = x1n, x2n
-    return np.exp(0.5 * (lo + hi))
 
 
 # ----------------------------------------------------------- single result
