@@ -62,6 +62,7 @@ from .envelope_problem import (
 from .envelope_solver import minimax_coupled, solve_fast
 from .errors import InputFileError, ValidationError
 from .frequency_response import as_frequency_hz
+from .sct_hdf5 import attr_text, open_hdf5
 
 __all__ = [
     "FORMULATION", "TIE_WEIGHT", "COEFF_FLOOR", "EnvelopeProblem", "EnvelopeResult", "PhaseRow",
@@ -346,18 +347,9 @@ def phase_table(problem: EnvelopeProblem, rows=None) -> list[PhaseRow]:
 
 def read_envelopes(path) -> EnvelopeResult:
     """Read an ``envelopes.h5`` written by :meth:`EnvelopeResult.save` (e.g. for Step 2)."""
-    import h5py
-
     path = Path(path)
-    if not path.is_file():
-        raise InputFileError(path, "", "no such file")
-    try:
-        h5 = h5py.File(path, "r")
-    except OSError as exc:
-        raise InputFileError(path, "", f"not a readable HDF5 file ({exc})") from None
-    with h5:
-        fmt = h5.attrs.get("format", "")
-        fmt = fmt.decode() if isinstance(fmt, bytes) else str(fmt)
+    with open_hdf5(path) as h5:
+        fmt = attr_text(h5.attrs, "format")
         if fmt != _FORMAT:
             raise InputFileError(path, "/ attrs.format", f"must be {_FORMAT!r}, got {fmt!r}")
         for name in ("frequency_hz", "outputs", "max_gain_db", "phase_lag_deg"):

@@ -163,22 +163,30 @@ def _numeric(ds, path, name, shape) -> np.ndarray:
     return a
 
 
-def _attr_text(attrs, key) -> str:
+def attr_text(attrs, key) -> str:
+    """An HDF5 attribute as text ("" when absent), whether stored as bytes or str."""
     v = attrs.get(key, "")
     return v.decode("utf-8", "replace") if isinstance(v, bytes) else str(v)
 
 
-def read_sct(path) -> SCTData:
-    """Read an SCT HDF5 file; every fault names the file and the dataset."""
+
+def open_hdf5(path):
+    """Open an HDF5 file for reading; a missing or unreadable file is an InputFileError."""
     import h5py
 
     path = Path(path)
     if not path.is_file():
         raise InputFileError(path, "", "no such file")
     try:
-        h5 = h5py.File(path, "r")
+        return h5py.File(path, "r")
     except OSError as exc:
         raise InputFileError(path, "", f"not a readable HDF5 file ({exc})") from None
+
+
+def read_sct(path) -> SCTData:
+    """Read an SCT HDF5 file; every fault names the file and the dataset."""
+    path = Path(path)
+    h5 = open_hdf5(path)
     where = ["/ attrs"]
     with h5:
         try:
@@ -194,7 +202,7 @@ def _read_open(h5, path, where: list) -> SCTData:
     """Read an open file; ``where[0]`` tracks the place being read for error messages."""
     import h5py
 
-    fmt = _attr_text(h5.attrs, "format")
+    fmt = attr_text(h5.attrs, "format")
     if fmt != FORMAT:
         raise InputFileError(path, "/ attrs.format", f"must be {FORMAT!r}, got {fmt!r}")
     ver = h5.attrs.get("version")
@@ -247,8 +255,8 @@ def _read_open(h5, path, where: list) -> SCTData:
         band = (float(band[0]), float(band[1]))
     extra = {k: h5.attrs[k] for k in h5.attrs if k not in ("format", "version", "title", "source",
                                                             "structural_band_hz")}
-    return SCTData(f, inputs, outputs, plant, controller, _attr_text(h5.attrs, "title"),
-                   _attr_text(h5.attrs, "source"), band, extra)
+    return SCTData(f, inputs, outputs, plant, controller, attr_text(h5.attrs, "title"),
+                   attr_text(h5.attrs, "source"), band, extra)
 
 
 def write_sct(data: SCTData, path) -> Path:
