@@ -232,6 +232,17 @@ def _barrier_path(bound: LoopConstraints, cost, x0, idx, gap):
     return xs[idx], hess / tau, np.full(idx.size, bound.n_constraints / tau)
 
 
+def _initial_point(bound: LoopConstraints, problem: EnvelopeProblem):
+    """Start of the batched solvers: ``x`` (0 where no attenuation is needed, the gain
+    floor where even that is infeasible), the interior start ``x0``, the feasibility
+    flags, and the indices of the frequencies that need optimising."""
+    x = np.zeros((bound.k, bound.m))
+    zero_ok = bound.feasible(np.zeros((bound.k, bound.m)), strict=False)
+    x0, feasible = bound.start()
+    x[~feasible] = problem.x_min
+    return x, x0, feasible, np.flatnonzero(feasible & ~zero_ok)
+
+
 def solve_fast(problem: EnvelopeProblem, cost, *, gap=1e-9, warm=None, mu=5.0) -> FastSolution:
     """Minimise ``cost . x`` per in-band frequency (``cost [nb, ny] <= 0``: ``-weights``).
 
@@ -241,12 +252,8 @@ def solve_fast(problem: EnvelopeProblem, cost, *, gap=1e-9, warm=None, mu=5.0) -
     is strictly feasible.
     """
     bound = LoopConstraints(problem)
-    nb, m = bound.k, bound.m
-    x = np.zeros((nb, m))
-    zero_ok = bound.feasible(np.zeros((nb, m)), strict=False)
-    x0, feasible = bound.start()
-    x[~feasible] = problem.x_min
-    solve = np.flatnonzero(feasible & ~zero_ok)
+    m = bound.m
+    x, x0, feasible, solve = _initial_point(bound, problem)
     scale = np.max(-cost, axis=1)
     scale = np.where(scale > 0, scale, 1.0)
     c = cost / scale[:, None]
@@ -276,12 +283,8 @@ def minimax_coupled(problem: EnvelopeProblem, gap=1e-8, max_iter=400):
     """
     a_all = need_lag_kernel(problem, "minimax")
     bound = LoopConstraints(problem)
-    nb, m = bound.k, bound.m
-    x = np.zeros((nb, m))
-    zero_ok = bound.feasible(np.zeros((nb, m)), strict=False)
-    x0, feasible = bound.start()
-    x[~feasible] = problem.x_min
-    idx = np.flatnonzero(feasible & ~zero_ok)
+    m = bound.m
+    x, x0, feasible, idx = _initial_point(bound, problem)
     a = a_all[idx]
     fixed = -(a_all @ x)                                 # lag of the frequencies not optimised (rad)
     if idx.size == 0:
