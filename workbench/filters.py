@@ -359,13 +359,9 @@ class Filter:
                 # Horner in z^-1 from the last coefficient.
                 x = np.exp(-2j * np.pi * t * fr)
                 b, a = b[:, ::-1], a[:, ::-1]
-            num = np.broadcast_to(b[:, :1], (len(secs), fr.size)).astype(complex)
-            den = np.broadcast_to(a[:, :1], (len(secs), fr.size)).astype(complex)
-            for k in range(1, length):  # elementwise Horner over [nsec, nf]: no BLAS call
-                num = num * x + b[:, k:k + 1]
-                den = den * x + a[:, k:k + 1]
-            for k in range(len(secs)):  # a loop over sections, vectorized over frequency
-                acc *= num[k] / den[k]
+            from ._kernels import cascade_response  # numba: imported on first use
+
+            cascade_response(b, a, x, acc)  # compiled Horner per frequency and section
         return acc.reshape(f.shape)
 
     def frequency_response(self, frequency_hz, output: str = "y", input: str = "u") -> FrequencyResponse:

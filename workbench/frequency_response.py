@@ -320,11 +320,17 @@ class FrequencyResponse:
             k = other.data
         self._need_phase("feedback")
         g = self.data
-        # Invert the smaller of the two loop matrices (push-through identity).
+        # Invert the smaller of the two loop matrices (push-through identity):
+        # G (I - s K G)^-1, or its transpose form for (I - s G K)^-1 G.
+        from ._kernels import closed_loop  # numba: imported on first use
+
         if self.nu <= self.ny:
-            closed = g @ _inv(np.eye(self.nu) - sign * (k @ g), "feedback")
+            closed, singular = closed_loop(g, k, sign)
         else:
-            closed = _inv(np.eye(self.ny) - sign * (g @ k), "feedback") @ g
+            closed_t, singular = closed_loop(g.transpose(0, 2, 1), k.transpose(0, 2, 1), sign)
+            closed = np.ascontiguousarray(closed_t.transpose(0, 2, 1))
+        if singular:
+            raise ValidationError(f"feedback: singular loop matrix at {singular} frequencies")
         return self._like(closed)
 
     def sensitivity(self) -> FrequencyResponse:
@@ -449,13 +455,6 @@ def _interp_columns(xn: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     k = np.clip(np.searchsorted(x, xn, side="right") - 1, 0, x.size - 2)
     t = ((xn - x[k]) / (x[k + 1] - x[k]))[:, None]
     return y[k] * (1 - t) + y[k + 1] * t
-
-
-def _inv(a: np.ndarray, what: str) -> np.ndarray:
-    try:
-        return np.linalg.inv(a)
-    except np.linalg.LinAlgError as exc:
-        raise ValidationError(f"{what}: singular matrix at some frequency ({exc})") from None
 
 
 def _solve(a: np.ndarray, b: np.ndarray, what: str) -> np.ndarray:
