@@ -28,7 +28,7 @@ import numpy as np
 
 __all__ = ["closed_loop", "cascade_response"]
 
-_BLOCK = 32
+_BLOCK = 128
 _THRESHOLD = 0.1
 _FAST = {"contract", "arcp", "nsz"}  # no reassociation: results do not depend on the block layout
 
