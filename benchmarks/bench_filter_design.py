@@ -6,14 +6,16 @@ Compares, on the SAME starting points in the same run:
   analytic Jacobians, exchange of band points, feasibility stage;
 * a plain SLSQP goal attainment of Eq. 6: the same polar parameters ``x`` directly,
   the bands sampled on a fixed dense grid (64 points per octave), scipy's default
-  finite-difference Jacobians, no feasibility stage.
+  finite-difference Jacobians, no feasibility stage, responses by the plain-numpy
+  ``workbench.zplane`` (with ``--compiled-baseline`` also by the designer's compiled
+  kernel, for information).
 
 Prints the median CPU time per start of each, the ratio, how many starts of each
 pass Table 1 (by ``workbench.requirements.evaluate``) and their best stop-band
 levels, then the wall time of the whole default design (``design_filter`` with its
 default starts and workers).
 
-    PYTHONPATH=. python benchmarks/bench_filter_design.py [--starts N] [--seed S] [--repeat R]
+    PYTHONPATH=. python benchmarks/bench_filter_design.py [--starts N] [--seed S] [--repeat R] [--compiled-baseline]
 """
 
 from __future__ import annotations
@@ -33,16 +35,27 @@ from workbench.requirements import evaluate, read_requirements
 TABLE1 = Path(__file__).resolve().parents[1] / "models" / "filters" / "seed000_table1.toml"
 
 
-def plain_slsqp(req, settings, x0, points_per_octave=64.0, maxiter=100):
-    """Eq. 6 by plain SLSQP: fixed dense grid, finite-difference gradients."""
+def plain_slsqp(req, settings, x0, points_per_octave=64.0, maxiter=100, compiled=False):
+    """Eq. 6 by plain SLSQP: fixed dense grid, finite-difference gradients.
+
+    The responses are evaluated by the plain-numpy ``workbench.zplane`` (the baseline as
+    defined for issue 4), or with ``compiled`` by the designer's compiled kernel, to show
+    how much of the speed-up is the kernel and how much the method.
+    """
     problem = ga.GoalAttainmentProblem(req, settings)
     pts = problem._grid(points_per_octave, 16)
     goal = pts.weight > 0
     lo, hi = problem.lower, problem.upper
     delta = settings.separation_min
+    g, p = pts.is_gain, ~pts.is_gain
 
     def excess(x):
-        return problem.excess(x, pts, need_grad=False)[0]
+        if compiled:
+            return problem.excess(x, pts, need_grad=False)[0]
+        v = np.empty(pts.omega.size)
+        v[g] = zplane.gain_db(x, pts.omega[g])
+        v[p] = zplane.phase_deg(x, pts.omega[p])
+        return pts.sign * (v - pts.bound)
 
     def cons(v):
         e = excess(v[:-1])
@@ -69,12 +82,14 @@ def main():
     ap.add_argument("--repeat", type=int, default=1,
                     help="time every start this many times (interleaved designer / plain) and take medians")
     ap.add_argument("--design-repeat", type=int, default=3, help="runs of the whole default design (median)")
+    ap.add_argument("--compiled-baseline", action="store_true",
+                    help="also time the plain SLSQP with the compiled response kernel (information only)")
     args = ap.parse_args()
     req = read_requirements(TABLE1)
     s = ga.design_settings(req, starts=args.starts, seed=args.seed)
     problem = ga.GoalAttainmentProblem(req, s)
     starts = ga.starting_points(req, s)
-    names = ("designer", "plain SLSQP + FD")
+    names = ("designer", "plain SLSQP + FD", "plain, compiled")
     times = {n: [[] for _ in starts] for n in names}
     verdicts = {n: [None] * len(starts) for n in names}
     with ga._single_thread_blas():
@@ -84,16 +99,21 @@ def main():
                 r = ga.solve_start(problem, x0, i, kind)
                 times["designer"][i].append(time.process_time() - t)
                 verdicts["designer"][i] = verdict(req, r.x)
-                t = time.process_time()
-                x = plain_slsqp(req, s, x0)
-                times["plain SLSQP + FD"][i].append(time.process_time() - t)
-                verdicts["plain SLSQP + FD"][i] = verdict(req, x)
+                for name, compiled in (("plain SLSQP + FD", False), ("plain, compiled", True)):
+                    if compiled and not args.compiled_baseline:
+                        continue
+                    t = time.process_time()
+                    x = plain_slsqp(req, s, x0, compiled=compiled)
+                    times[name][i].append(time.process_time() - t)
+                    verdicts[name][i] = verdict(req, x)
     print(f"Table 1, order {s.order}, {len(starts)} starts (seed {args.seed}), CPU time per start "
           f"(median of {args.repeat} runs each), one thread")
     print(f"{'method':<18} {'median s':>9} {'passing':>8} {'best 1.9-15 Hz':>15} {'best 1.9-2.28 Hz':>17} "
           f"{'s per passing start':>20}")
     med = {}
     for name in names:
+        if not times[name][0]:
+            continue
         t = np.array([np.median(v) for v in times[name]])
         ok = [v for v in verdicts[name] if v[0]]
         med[name] = float(np.median(t))
@@ -103,6 +123,9 @@ def main():
         print(f"{name:<18} {med[name]:>9.3f} {len(ok):>5}/{len(starts):<2} {b15:>12.2f} dB {b2:>14.2f} dB "
               f"{per_pass:>20}")
     print(f"speed-up per start (median; target >= 10x): {med['plain SLSQP + FD'] / med['designer']:.2f}x")
+    if "plain, compiled" in med:
+        print(f"  (against the plain SLSQP evaluating with the designer's compiled kernel: "
+              f"{med['plain, compiled'] / med['designer']:.2f}x)")
     walls = []
     for _ in range(args.design_repeat):
         t = time.perf_counter()

@@ -150,7 +150,7 @@ def test_auto_order_finds_the_lowest_passing_order():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
+@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5, 6, 7])
 def test_default_multistart_passes_on_every_seed(table1, seed):
     r = ga.design_filter(table1, seed=seed)
     assert r.passed and r.passed_float32

@@ -16,13 +16,18 @@ frequency of a row's band.  ``gamma < 0`` means every goal is beaten by
 
 How the semi-infinite problem is solved (each start):
 
-* the bands are represented by a coarse log grid plus the local maxima of the
-  excess found on a fine grid at the current point (an exchange method), so the
-  SQP subproblems stay small; after every SQP run the fine grid is searched again
-  and new local maxima are added until the fine-grid result agrees;
+* the bands are represented by a coarse log grid (5 points per octave), points
+  that follow the pole pairs, and the local maxima of the excess found on a fine
+  grid (256 per octave) at the current point (an exchange method), so the SQP
+  subproblems stay small (SLSQP's cost grows steeply with their size); after every
+  SQP run the fine grid is searched again, and the exchange stops as soon as its
+  goal factor agrees with the SQP's (nothing between the points was missed), else
+  the new local maxima are added and the SQP runs again;
 * the SQP is scipy's SLSQP with the closed-form Jacobians of :mod:`workbench.zplane`,
   run on scaled variables ``log(1 - r)`` and ``log(theta)`` (distance to the unit
-  circle and log frequency, both well scaled near the circle);
+  circle and log frequency, both well scaled near the circle), to 0.01 dB; the
+  constraints and their Jacobian come from one call of a compiled kernel
+  (:func:`workbench.zplane_kernels.goal_constraints`);
 * a feasibility stage first minimizes the worst hard-row excess (stopping once
   it is met with margin), then the goal stage minimizes ``gamma``;
 * multi-start: a heuristic start (zeros log-spaced across the stop band near the
@@ -49,7 +54,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import minimize
 
-from . import implementation, zplane
+from . import implementation, zplane, zplane_kernels
 from ._files import atomic_directory, atomic_write_text
 from .errors import DesignError, ValidationError
 from .filter_json import write_filter
@@ -86,10 +91,18 @@ class DesignSettings:
     separation_min: float            # delta of Eq. 5 (z-plane distance)
     starts: int = DEFAULT_STARTS
     seed: int = DEFAULT_SEED
-    coarse_points_per_octave: float = 10.0
+    coarse_points_per_octave: float = 5.0
     fine_points_per_octave: float = 256.0
     exchange_rounds: int = 5
     max_iterations: int = 100
+    # points that follow every pole pair: omega = th_p + c (1 - r_p) for each c
+    attached_offsets: tuple[float, ...] = (-0.5, 0.0, 0.5)
+    # SLSQP accuracy (its ``ftol``): change of gamma (dB) and step size at convergence
+    sqp_tolerance: float = 1e-2
+    # an exchange point closer than this (in ln f) to a point of its row is not added
+    exchange_gap_log_hz: float = 2e-3
+    # the exchange has converged when the fine grid's gamma is within this of the SQP's (dB)
+    exchange_tolerance_db: float = 0.02
 
     @property
     def pairs(self) -> int:
@@ -167,6 +180,17 @@ def design_settings(req: Requirements, order: int | None = None, starts: int | N
 
 
 # ------------------------------------------------------------------ problem
+def _evaluate(x, omega, is_phase, need_grad: bool):
+    """Gain (dB) or phase (deg) per point, its Jacobian ``[n, 2 order]`` (or None) and the
+    gain slope in omega, by the compiled kernel (:mod:`workbench.zplane_kernels`)."""
+    n = omega.size
+    value, slope = np.empty(n), np.empty(n)
+    jac = np.empty((n, x.size)) if need_grad else np.empty((0, x.size))
+    zplane_kernels.evaluate_points(np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(omega, dtype=float),
+                                   np.ascontiguousarray(is_phase), need_grad, value, jac, slope)
+    return value, (jac if need_grad else None), slope
+
+
 @dataclass
 class _Points:
     """Flattened constraint points: one entry per (row bound, frequency)."""
@@ -229,6 +253,7 @@ class GoalAttainmentProblem:
         self.coarse = self._grid(settings.coarse_points_per_octave, 6)
         self.fine = self._grid(settings.fine_points_per_octave, 64)
         self.lower, self.upper = settings.bounds.arrays(settings.order)
+        zplane_kernels.warm_up()
 
     # -- grids
     def _grid(self, per_octave: float, minimum: int) -> _Points:
@@ -257,7 +282,21 @@ class GoalAttainmentProblem:
                        np.array([rows[i].bound for i in row], float), self.weight[row], row)
 
     def merge(self, a: _Points, extra: list[tuple[int, np.ndarray]]) -> _Points:
-        """``a`` plus extra frequencies (Hz) per row index."""
+        """``a`` plus extra frequencies (Hz) per row index, except those within
+        ``settings.exchange_gap_log_hz`` (in ln f) of a point the row already has."""
+        if not extra:
+            return a
+        gap = self.settings.exchange_gap_log_hz
+        t = self.settings.sample_time_s
+        kept = []
+        for i, f in extra:
+            f = np.asarray(f, float)
+            old = np.log(zplane.hz_from_omega(a.omega[a.row == i], t))
+            if old.size and f.size:
+                f = f[np.min(np.abs(np.log(f)[:, None] - old[None, :]), axis=1) > gap]
+            if f.size:
+                kept.append((i, f))
+        extra = kept
         if not extra:
             return a
         b = self._points(extra, self.settings.sample_time_s)
@@ -267,23 +306,17 @@ class GoalAttainmentProblem:
     # -- evaluation
     def excess(self, x, pts: _Points, need_grad: bool = True):
         """Signed excess ``sign (F - bound)`` at every point (``<= 0`` meets the bound) and Jacobian."""
-        v = np.empty(pts.omega.size)
-        jac = np.empty((pts.omega.size, x.size)) if need_grad else None
-        g, p = pts.is_gain, ~pts.is_gain
+        v, jac, _ = _evaluate(x, pts.omega, ~pts.is_gain, need_grad)
         if need_grad:
-            v[g], jac[g] = zplane.gain_db_and_gradient(x, pts.omega[g])
-            v[p], jac[p] = zplane.phase_deg_and_gradient(x, pts.omega[p])
             jac *= pts.sign[:, None]
-        else:
-            v[g] = zplane.gain_db(x, pts.omega[g])
-            v[p] = zplane.phase_deg(x, pts.omega[p])
         return pts.sign * (v - pts.bound), jac
 
-    def attached_points(self, x, offsets=(-1.0, -0.5, 0.0, 0.5, 1.0)) -> _Attached:
+    def attached_points(self, x, offsets=None) -> _Attached:
         """Points that move with the poles: ``omega = th_p + c (1 - r_p)`` for each offset
         ``c``, in every gain row whose band holds them at ``x``.  A lightly damped pole's
         peak lies within about ``1 - r_p`` of its angle, so these points follow the peak
-        the fixed grid would miss."""
+        the fixed grid would miss.  ``offsets`` default to ``settings.attached_offsets``."""
+        offsets = self.settings.attached_offsets if offsets is None else offsets
         _, _, rp, tp = zplane.unpack(x)
         rows, pole, off, lo, hi = [], [], [], [], []
         t = self.settings.sample_time_s
@@ -301,22 +334,6 @@ class GoalAttainmentProblem:
                          np.array([1.0 if self.rows[i].bound_kind == "max" else -1.0 for i in rows]),
                          np.array([self.rows[i].bound for i in rows], float), self.weight[rows])
 
-    def attached_excess(self, x, att: _Attached):
-        """Excess and full Jacobian (including the motion of the points) at the attached points."""
-        n = att.row.size
-        if n == 0:
-            return np.zeros(0), np.zeros((0, x.size))
-        _, _, rp, tp = zplane.unpack(x)
-        w_raw = tp[att.pole] + att.offset * (1.0 - rp[att.pole])
-        w = np.clip(w_raw, att.omega_lo, att.omega_hi)
-        free = w == w_raw
-        g, jac = zplane.gain_db_and_gradient(x, w)
-        slope = np.where(free, zplane.gain_db_slope(x, w), 0.0)
-        idx = np.arange(n)
-        jac[idx, 4 * att.pole + 3] += slope
-        jac[idx, 4 * att.pole + 2] -= att.offset * slope
-        return att.sign * (g - att.bound), jac * att.sign[:, None]
-
     def _fine_points(self, x) -> _Points:
         """The fine grid plus the pole and zero angles that fall inside each band."""
         _, tz, _, tp = zplane.unpack(x)
@@ -329,20 +346,24 @@ class GoalAttainmentProblem:
                     extra.append((i, inside))
         return self.merge(self.fine, extra)
 
-    def fine_excess(self, x) -> np.ndarray:
-        """Worst excess of every row on the fine grid ``[n_rows]``."""
+    def scan(self, x):
+        """The fine grid at ``x``: ``(row_excess [n_rows], points, excess [n_points])``,
+        where ``row_excess`` is the worst excess of every row (the optimizer's own check)."""
         pts = self._fine_points(x)
         e, _ = self.excess(x, pts, need_grad=False)
         out = np.full(len(self.rows), -np.inf)
         np.maximum.at(out, pts.row, e)
-        return out
+        return out, pts, e
 
-    def local_maxima(self, x, threshold: float) -> list[tuple[int, np.ndarray]]:
+    def fine_excess(self, x) -> np.ndarray:
+        """Worst excess of every row on the fine grid ``[n_rows]``."""
+        return self.scan(x)[0]
+
+    def local_maxima(self, x, threshold: float, scan=None) -> list[tuple[int, np.ndarray]]:
         """Frequencies (Hz) of the fine-grid local maxima of each gain row's excess
         within ``threshold`` of the row's worst (or above ``-threshold``), refined by
-        a parabola in log-frequency."""
-        pts = self._fine_points(x)
-        e, _ = self.excess(x, pts, need_grad=False)
+        a parabola in log-frequency (``scan``: a :meth:`scan` of the same ``x``)."""
+        _, pts, e = scan if scan is not None else self.scan(x)
         t = self.settings.sample_time_s
         out = []
         for i, r in enumerate(self.rows):
@@ -453,68 +474,78 @@ class _Scaled:
 def _slsqp(problem: GoalAttainmentProblem, sc: _Scaled, u0, pts: _Points, stage: str,
            maxiter: int):
     """One SLSQP run on a fixed point set plus points attached to the poles at ``u0``;
-    returns (u, gamma, iterations, status)."""
-    att = problem.attached_points(sc.to_x(u0))
+    returns (u, gamma, iterations, status).
+
+    Constraints ``>= 0`` on ``v = [u, gamma]``: goal stage ``w gamma - e`` (goal rows) and
+    ``-e - margin`` (hard rows); feasibility stage ``gamma - (e + margin) s`` on the hard rows
+    only (``s`` brings deg to dB); both with the Eq. 5 separations ``d - delta``."""
+    x0 = sc.to_x(u0)
+    att = problem.attached_points(x0)
+    n_f, n_a = pts.omega.size, att.row.size
     weight = np.concatenate([pts.weight, att.weight])
-    is_gain = np.concatenate([pts.is_gain, np.ones(att.row.size, bool)])
+    is_gain = np.concatenate([pts.is_gain, np.ones(n_a, bool)])
     hard = weight <= 0
-    goal = ~hard
     margin = np.where(is_gain, _HARD_MARGIN_DB, _HARD_MARGIN_DEG)
-    scale = np.where(is_gain, 1.0, 1.0 / _DEG_PER_DB)
+    if stage == "feasibility":
+        sel = np.flatnonzero(hard)            # goal rows do not enter the feasibility stage
+        scale = np.where(is_gain, 1.0, 1.0 / _DEG_PER_DB)
+        c_gamma, c_scale, c_shift = np.ones(n_f + n_a), scale, margin * scale
+        gamma_bounds = (-0.2, None)
+    else:
+        sel = np.arange(n_f + n_a)
+        c_gamma = np.where(hard, 0.0, weight)
+        c_scale = np.ones(n_f + n_a)
+        c_shift = np.where(hard, margin, 0.0)
+        gamma_bounds = (_GAMMA_FLOOR, None)
+    fixed0 = np.zeros(n_f)
+
+    def pick(v):
+        return np.ascontiguousarray(v[sel])
+    # per point: where it sits (fixed omega, or the pole pair it follows), what it bounds, how it enters
+    point_args = (pick(np.concatenate([pts.omega, np.zeros(n_a)])),
+                  pick(np.concatenate([np.full(n_f, -1), att.pole])).astype(np.int64),
+                  pick(np.concatenate([fixed0, att.offset])), pick(np.concatenate([fixed0, att.omega_lo])),
+                  pick(np.concatenate([fixed0, att.omega_hi])), pick(~is_gain),
+                  pick(np.concatenate([pts.sign, att.sign])), pick(np.concatenate([pts.bound, att.bound])),
+                  pick(c_gamma), pick(c_scale), pick(c_shift))
+    sep_zero, sep_pole = (v.copy() for v in zplane._pair_index(problem.settings.pairs))
     delta = problem.settings.separation_min
-    cache = {}
+    n_u = u0.size
+    m = sel.size + sep_zero.size
+    con = np.empty(m)
+    jac_buf = np.empty((m, n_u + 1))
+    is_radius = sc.is_r
+    last = [None]
 
     def ev(v):
         key = v.tobytes()
-        if key not in cache:
-            cache.clear()
-            u = v[:-1]
-            x = sc.to_x(u)
-            dxu = sc.dx_du(u)
-            e, j = problem.excess(x, pts)
-            ea, ja = problem.attached_excess(x, att)
-            e, j = np.concatenate([e, ea]), np.vstack([j, ja])
-            d, jd = zplane.separation_and_gradient(x)
-            cache[key] = (e, j * dxu, d, jd * dxu)
-        return cache[key]
+        if key != last[0]:
+            zplane_kernels.goal_constraints(np.ascontiguousarray(v, dtype=float), is_radius, *point_args,
+                                            sep_zero, sep_pole, delta, con, jac_buf)
+            last[0] = key
 
-    n = u0.size
-    if stage == "feasibility":
-        def fun(v):
-            e, _, d, _ = ev(v)
-            return np.concatenate([v[-1] - (e[hard] + margin[hard]) * scale[hard], d - delta])
+    def fun(v):
+        ev(v)
+        return con.copy()
 
-        def jac(v):
-            _, j, _, jd = ev(v)
-            a = np.hstack([-j[hard] * scale[hard, None], np.ones((int(hard.sum()), 1))])
-            return np.vstack([a, np.hstack([jd, np.zeros((jd.shape[0], 1))])])
-        gamma_bounds = (-0.2, None)
-    else:
-        w = weight[goal]
+    def jac(v):
+        ev(v)
+        return jac_buf.copy()
 
-        def fun(v):
-            e, _, d, _ = ev(v)
-            return np.concatenate([v[-1] * w - e[goal], -e[hard] - margin[hard], d - delta])
-
-        def jac(v):
-            _, j, _, jd = ev(v)
-            a = np.hstack([-j[goal], w[:, None]])
-            b = np.hstack([-j[hard], np.zeros((int(hard.sum()), 1))])
-            return np.vstack([a, b, np.hstack([jd, np.zeros((jd.shape[0], 1))])])
-        gamma_bounds = (_GAMMA_FLOOR, None)
-
-    grad = np.zeros(n + 1)
+    grad = np.zeros(n_u + 1)
     grad[-1] = 1.0
     v0 = np.append(np.clip(u0, sc.lower, sc.upper), 0.0)
-    e0 = ev(v0)[0]
+    c0 = fun(v0)[:sel.size]
     if stage == "feasibility":
-        v0[-1] = float(np.max((e0[hard] + margin[hard]) * scale[hard])) + 0.5
+        v0[-1] = float(np.max(-c0)) + 0.5
     else:
-        v0[-1] = float(np.max(e0[goal] / weight[goal])) + 0.1
+        w_goal = pick(c_gamma)
+        goal = w_goal > 0
+        v0[-1] = float(np.max(-c0[goal] / w_goal[goal])) + 0.1
     res = minimize(lambda v: v[-1], v0, jac=lambda v: grad, method="SLSQP",
                    bounds=list(zip(sc.lower, sc.upper, strict=True)) + [gamma_bounds],
                    constraints=[{"type": "ineq", "fun": fun, "jac": jac}],
-                   options={"maxiter": maxiter, "ftol": 1e-4})
+                   options={"maxiter": maxiter, "ftol": problem.settings.sqp_tolerance})
     u = np.clip(res.x[:-1], sc.lower, sc.upper)
     return u, float(res.x[-1]), int(res.nit), int(res.status)
 
@@ -530,36 +561,32 @@ def solve_start(problem: GoalAttainmentProblem, x0, index: int = 0, kind: str = 
     status = []
     pts = problem.coarse
     # --- feasibility stage (skipped when the start already meets the hard rows)
-    fine = problem.fine_excess(sc.to_x(u))
-    if problem.hard_rows.size and problem.hard_excess(fine) > -0.5 * _HARD_MARGIN_DB:
+    scan = problem.scan(sc.to_x(u))
+    if problem.hard_rows.size and problem.hard_excess(scan[0]) > -0.5 * _HARD_MARGIN_DB:
         for _ in range(s.exchange_rounds):
             u, _, nit, st = _slsqp(problem, sc, u, pts, "feasibility", s.max_iterations)
             iters += nit
             status.append(f"f{st}")
             x = sc.to_x(u)
-            fine = problem.fine_excess(x)
-            if problem.hard_excess(fine) <= 0:
+            scan = problem.scan(x)
+            if problem.hard_excess(scan[0]) <= 0:
                 break
-            pts = problem.merge(pts, problem.local_maxima(x, 1.0))
+            pts = problem.merge(pts, problem.local_maxima(x, 1.0, scan))
     # --- goal stage
     if problem.goal_rows.size:
-        last = math.inf
         for _ in range(s.exchange_rounds):
-            x = sc.to_x(u)
-            u, _, nit, st = _slsqp(problem, sc, u, pts, "goal", s.max_iterations)
+            u, gamma_sqp, nit, st = _slsqp(problem, sc, u, pts, "goal", s.max_iterations)
             iters += nit
             status.append(f"g{st}")
             x = sc.to_x(u)
-            fine = problem.fine_excess(x)
-            g = problem.gamma(fine)
-            done = abs(g - last) < 0.02 and problem.hard_excess(fine) <= 0
-            last = g
-            new = problem.local_maxima(x, 3.0)
-            pts = problem.merge(pts, new)
-            if done:
+            scan = problem.scan(x)
+            # converged: the fine grid finds nothing that the SQP's points missed
+            if (abs(problem.gamma(scan[0]) - gamma_sqp) < s.exchange_tolerance_db
+                    and problem.hard_excess(scan[0]) <= 0):
                 break
+            pts = problem.merge(pts, problem.local_maxima(x, 3.0, scan))
     x = sc.to_x(u)
-    fine = problem.fine_excess(x)
+    fine = scan[0]
     hx = problem.hard_excess(fine)
     return StartResult(index, kind, x0, x, problem.gamma(fine), hx, bool(hx <= 0), iters,
                        " ".join(status), time.process_time() - t0, fine)
