@@ -409,6 +409,7 @@ def test_launch_vehicle_study_end_to_end(tmp_path):
     # the optimal designs) but not its gain there, which also moves the loop's peak phase: over
     # design seeds 0-5 the near-optimal designs put d at 19-32 deg (both designer versions)
     assert abs(d) < 35.0 and b1["stabilization"] == "phase", (b1, tgt)
+    assert b1["margin"] >= 30.0, b1      # seed 000 section 3: phase-stabilized bending, 30 deg
     # dispersion is seeded: the same study gives the same rows
     assert report.seed == read_study(LV).seed
     disp = res["dispersions"]["max_q"]

@@ -103,6 +103,11 @@ def _closed_loop_kernel(G, K, s, u, out):
     singular = 0
     for f0 in range(0, nf, B):
         nb = min(B, nf - f0)
+        if nb < B:  # pad the last block (A = I there): every loop below has the constant length B
+            gr[:] = 0.0
+            gi[:] = 0.0
+            kr[:] = 0.0
+            ki[:] = 0.0
         for b in range(nb):
             for j in range(m):
                 for c in range(n):
@@ -119,7 +124,7 @@ def _closed_loop_kernel(G, K, s, u, out):
         for r in range(n):
             for c in range(n):
                 d = 1.0 if r == c else 0.0
-                for b in range(nb):
+                for b in range(B):
                     sr = d
                     si = 0.0
                     for j in range(m):
@@ -127,16 +132,16 @@ def _closed_loop_kernel(G, K, s, u, out):
                         si += kr[r, j, b] * gi[j, c, b] + ki[r, j, b] * gr[j, c, b]
                     ar[r, c, b] = sr
                     ai[r, c, b] = si
-        for b in range(nb):
+        for b in range(B):
             ok[b] = True
         # A = L U in place, no row exchanges; threshold test on every pivot
         for k in range(n):
-            for b in range(nb):
+            for b in range(B):
                 mx[b] = 0.0
             for r in range(k + 1, n):
-                for b in range(nb):
+                for b in range(B):
                     mx[b] = max(mx[b], ar[r, k, b] * ar[r, k, b] + ai[r, k, b] * ai[r, k, b])
-            for b in range(nb):
+            for b in range(B):
                 p2 = ar[k, k, b] * ar[k, k, b] + ai[k, k, b] * ai[k, k, b]
                 good = p2 > 0.0 and p2 >= u2 * mx[b]
                 ok[b] = ok[b] and good
@@ -144,26 +149,26 @@ def _closed_loop_kernel(G, K, s, u, out):
                 ir[b] = ar[k, k, b] / p2
                 ii[b] = -ai[k, k, b] / p2
             for r in range(k + 1, n):
-                for b in range(nb):
+                for b in range(B):
                     lr = ar[r, k, b] * ir[b] - ai[r, k, b] * ii[b]
                     li = ar[r, k, b] * ii[b] + ai[r, k, b] * ir[b]
                     ar[r, k, b] = lr
                     ai[r, k, b] = li
                 for c in range(k + 1, n):
-                    for b in range(nb):
+                    for b in range(B):
                         lr = ar[r, k, b]
                         li = ai[r, k, b]
                         ar[r, c, b] -= lr * ar[k, c, b] - li * ai[k, c, b]
                         ai[r, c, b] -= lr * ai[k, c, b] + li * ar[k, c, b]
         # X L U = G: first Y U = G column by column (Y overwrites G) ...
         for c in range(n):
-            for b in range(nb):
+            for b in range(B):
                 p2 = ar[c, c, b] * ar[c, c, b] + ai[c, c, b] * ai[c, c, b]
                 p2 = p2 if p2 > 0.0 else 1.0
                 ir[b] = ar[c, c, b] / p2
                 ii[b] = -ai[c, c, b] / p2
             for r in range(m):
-                for b in range(nb):
+                for b in range(B):
                     yr = gr[r, c, b]
                     yi = gi[r, c, b]
                     for k in range(c):
@@ -174,7 +179,7 @@ def _closed_loop_kernel(G, K, s, u, out):
         # ... then X L = Y backwards (L unit lower)
         for c in range(n - 2, -1, -1):
             for r in range(m):
-                for b in range(nb):
+                for b in range(B):
                     yr = gr[r, c, b]
                     yi = gi[r, c, b]
                     for k in range(c + 1, n):
