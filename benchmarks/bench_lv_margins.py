@@ -6,14 +6,20 @@ frame, so the plain python-control path can model it exactly with ``z^-d``.
 
 * workbench path: :func:`workbench.dispersions.vehicle_margins` (nominal) and
   :func:`workbench.dispersions.run_dispersion` (all cases at once: batched model, modal
-  evaluation, every crossing refined on the model, classification, sampled-data closed-loop
-  eigenvalues and the Nyquist cross-check);
+  evaluation, every crossing refined on the model -- compiled when numba is installed --,
+  classification, sampled-data closed-loop eigenvalues and the Nyquist cross-check).  Every
+  call starts from the vehicle description: nothing is cached between calls;
 * plain python-control path, per case: ``build_state_space`` -> ``sample_system(zoh)`` ->
   ``z^-d`` -> ``[K_p, K_d]`` in series -> ``frequency_response`` on the same grid ->
   ``stability_margins(FRD, returnall=True)``.
 
 Prints both times, the ratio, and how far the two sets of crossings differ.  No timing is
-asserted anywhere.  Run:  PYTHONPATH=. python benchmarks/bench_lv_margins.py [--cases N]
+asserted anywhere.  The nominal case is timed in ``--blocks`` alternating blocks (10 workbench
+calls, then 3 python-control calls), and the medians per call are reported: each path runs warm
+in its own block, and the blocks interleave so that on a shared machine both see the same load.
+Both paths use the same BLAS: set ``OPENBLAS_NUM_THREADS=1`` to time them without thread
+oversubscription (python-control's path threads; on a busy 2-core machine that slows it).
+Run:  PYTHONPATH=. python benchmarks/bench_lv_margins.py [--cases N] [--blocks B] [--nominal-only]
 """
 
 from __future__ import annotations
@@ -102,24 +108,37 @@ def main():
     ap_.add_argument("--cases", type=int, default=1000, help="dispersion cases (default 1000)")
     ap_.add_argument("--control-cases", type=int, default=None,
                      help="run the plain python-control path on only this many cases and scale its time")
+    ap_.add_argument("--blocks", type=int, default=9,
+                     help="alternating timing blocks of the nominal case, 10 workbench calls and 3 "
+                          "python-control calls each (default 9)")
+    ap_.add_argument("--nominal-only", action="store_true", help="time the nominal vehicle only, no dispersion")
     args = ap_.parse_args()
     ft = load_flight_time(VEHICLE)
     ap = PDAutopilot.from_flight_time(ft, delay_s=T)
     spec = DispersionSpec(delay_choices_s=(0.0, T))
+    from workbench import loop_kernels
     print(f"vehicle: {ft.vehicle_name} @ {ft.name}: {len(ft.slosh)} slosh tanks, {len(ft.bending)} bending modes, "
-          f"{1 / T:.0f} Hz autopilot, loop delay {ap.delay_s * 1e3:.0f} ms")
+          f"{1 / T:.0f} Hz autopilot, loop delay {ap.delay_s * 1e3:.0f} ms; compiled refinement: "
+          f"{'yes (numba)' if loop_kernels.available() else 'no (numba not installed: numpy lockstep)'}")
 
-    # ---- nominal open loop and all margins
-    reps = 20
-    t0 = time.perf_counter()
-    for _ in range(reps):
-        res, loop, grid = vehicle_margins(ft, ap)
-    t_nom = (time.perf_counter() - t0) / reps
+    # ---- nominal open loop and all margins: alternating blocks of each path (each runs warm in its
+    # own block, as a user's repeated calls would; blocks interleave so both see the same load)
+    res, loop, grid = vehicle_margins(ft, ap)                 # warm-up (imports, compiled kernels)
     omega = 2 * np.pi * np.unique(grid)
-    t0 = time.perf_counter()
-    for _ in range(reps):
-        gdb, pmd, fpc, fgc = plain_control_case(ft, ap.Kp, ap.Kd_s, 1, omega)
-    t_nom_c = (time.perf_counter() - t0) / reps
+    plain_control_case(ft, ap.Kp, ap.Kd_s, 1, omega)
+    ours, theirs = [], []
+    for _ in range(args.blocks):
+        for _ in range(10):
+            t0 = time.perf_counter()
+            res, loop, grid = vehicle_margins(ft, ap)
+            ours.append(time.perf_counter() - t0)
+        for _ in range(3):
+            t0 = time.perf_counter()
+            gdb, pmd, fpc, fgc = plain_control_case(ft, ap.Kp, ap.Kd_s, 1, omega)
+            theirs.append(time.perf_counter() - t0)
+    t_nom, t_nom_c = float(np.median(ours)), float(np.median(theirs))
+    block_ratio = float(np.median(np.median(np.reshape(theirs, (args.blocks, 3)), axis=1)
+                                  / np.median(np.reshape(ours, (args.blocks, 10)), axis=1)))
     cr = res.crossings
     of_g = np.array([c["frequency_hz"] for c in cr if c["type"] == "gain_margin" and c["frequency_hz"] > 0])
     ov_g = np.array([c["value"] for c in cr if c["type"] == "gain_margin" and c["frequency_hz"] > 0])
@@ -130,15 +149,20 @@ def main():
     print(f"\nnominal: {len(cr)} crossings on {omega.size} points; closed loop "
           f"{'stable' if res.closed_loop_stable else 'unstable'} (Nyquist agrees: "
           f"{res.stability['nyquist_agrees_with_eigenvalues']})")
-    print(f"  workbench      {t_nom * 1e3:8.2f} ms (model, grid, every crossing, classification, eigenvalues)")
-    print(f"  python-control {t_nom_c * 1e3:8.2f} ms (frequency_response + stability_margins)")
-    print(f"  ratio          {t_nom_c / t_nom:8.1f}x")
+    print(f"  workbench      {t_nom * 1e3:8.2f} ms (model, grid, every crossing, classification, eigenvalues; "
+          f"median of {len(ours)} calls)")
+    print(f"  python-control {t_nom_c * 1e3:8.2f} ms (frequency_response + stability_margins; median of "
+          f"{len(theirs)} calls)")
+    print(f"  ratio          {t_nom_c / t_nom:8.1f}x (of the medians; median over the {args.blocks} blocks "
+          f"{block_ratio:.1f}x)")
     print(f"  crossings vs python-control: unmatched GM {mg}, PM {mp}; max difference of matched "
           f"{dg:.3g} dB, {dp:.3g} deg")
     (a, b), (c, d) = residuals(loop, 0, of_g, of_p), residuals(loop, 0, fpc, fgc)
     print(f"  exact-model residual at the reported crossings (0 = a true crossing): workbench "
           f"{a:.1e} deg / {b:.1e} dB, python-control {c:.1e} deg / {d:.1e} dB")
 
+    if args.nominal_only:
+        return
     # ---- dispersion
     n = args.cases
     cs = sample_dispersions(ft, spec, n, seed=2026, autopilot=ap)

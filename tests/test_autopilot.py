@@ -302,3 +302,116 @@ def test_critically_damped_actuator_is_handled(cr826):
     f = np.geomspace(0.01, 30, 300)
     theirs = control.frequency_response(_control_loop(ft, ap), 2 * np.pi * f).complex.ravel()
     np.testing.assert_allclose(open_loop(ft, ap).evaluate(0, f), theirs, rtol=1e-6)
+
+
+# ------------------------------------------------------ fast paths against their references
+def _loops(cr826):
+    """Loops that exercise every evaluation branch: digital with an attitude filter and a whole-frame
+    delay (the booster), digital with a rate filter and a fractional delay, analog with filters on
+    both paths and a pure delay, and a 5-case batch."""
+    from workbench.dispersions import DispersionSpec, sample_dispersions
+
+    ft = load_flight_time(BOOSTER)
+    cs = sample_dispersions(ft, DispersionSpec(delay_added_s=(0.0, 0.012)), 5, seed=4)
+    return [open_loop(ft),
+            open_loop(cr826, PDAutopilot.from_flight_time(cr826, delay_s=0.013, rate_filter=NOTCHES)),
+            open_loop(cr826, PDAutopilot.from_flight_time(cr826, sample_time_s=0.0, delay_s=0.01,
+                                                          rate_filter=NOTCHES, attitude_filter=LOWPASS_30)),
+            open_loop(ft, None, cs.params, Kp=cs.Kp, Kd=cs.Kd, delay_s=cs.delay_s)]
+
+
+def test_compiled_refinement_equals_the_numpy_lockstep(cr826):
+    """The numba kernel (loop_kernels) runs the same safeguarded Newton as margins._refine_lockstep on
+    LoopModel.evaluate, bracket by bracket: the same crossings, peaks and verdicts."""
+    pytest.importorskip("numba")
+    from workbench.dispersions import ModeSet, compute_margins
+
+    for loop in _loops(cr826):
+        assert loop.refiner() is not None          # the compiled path, not a fallback
+        f = loop.grid()
+        L = loop.evaluate_grid(f)
+        modes = ModeSet(*loop.modes())
+        cases = np.arange(loop.nc)
+        kw = dict(L_dc=loop.evaluate_numpy(cases, np.zeros(loop.nc)), nyquist_hz=loop.nyquist_hz,
+                  L_nyquist=loop.evaluate_numpy(cases, np.full(loop.nc, loop.nyquist_hz)) if loop.digital else None)
+        ref = compute_margins(f, L, loop.evaluate_numpy, modes, Criteria(), **kw)      # numpy all the way
+        fast = compute_margins(f, L, loop.evaluate, modes, Criteria(), refine=loop.refiner(), **kw)
+        a, b = ref.crossings, fast.crossings
+        assert a.case.size == b.case.size > 0
+        np.testing.assert_array_equal(a.kind, b.kind)
+        np.testing.assert_array_equal(a.direction, b.direction)
+        np.testing.assert_allclose(b.frequency_hz, a.frequency_hz, rtol=1e-11)
+        np.testing.assert_allclose(b.gain_db, a.gain_db, atol=1e-8)
+        np.testing.assert_allclose(b.phase_deg, a.phase_deg, atol=1e-8)
+        np.testing.assert_allclose(fast.mode_peak_gain_db, ref.mode_peak_gain_db, atol=1e-9)
+        np.testing.assert_allclose(fast.mode_peak_frequency_hz, ref.mode_peak_frequency_hz, rtol=1e-7)
+
+
+def test_compiled_loop_evaluation_equals_numpy(cr826):
+    pytest.importorskip("numba")
+    from workbench import loop_kernels
+
+    for loop in _loops(cr826):
+        ap = loop.autopilot
+        data = loop_kernels.loop_data(loop.poles, loop._res, loop.digital, loop.T, loop._split, loop.whole_frames,
+                                      loop.delay_s, ap.attitude_filter, ap.rate_filter)
+        case = np.repeat(np.arange(loop.nc), 50)
+        f = np.tile(np.geomspace(0.01, 24.0, 50), loop.nc)
+        np.testing.assert_allclose(loop_kernels.evaluate_modal(data, case, f), loop.evaluate_numpy(case, f),
+                                   rtol=1e-11)
+        np.testing.assert_allclose(loop.evaluate(case[:40], f[:40]), loop.evaluate_numpy(case[:40], f[:40]),
+                                   rtol=1e-11)
+
+
+def test_filter_evaluation_and_roots_equal_the_filter_module():
+    """The loop's stacked-coefficient filter evaluation and closed-form biquad roots against
+    Filter.response and numpy.roots."""
+    from workbench.autopilot import _FilterEval, _poly_roots
+
+    f = np.geomspace(0.1, 20, 60)
+    for filt, T in ((NOTCHES, 0.0), (NOTCHES.tustin(0.02), 0.02), (LOWPASS_30, 0.0), (NOTCHES.cascade(LOWPASS_30), 0.0),
+                    (Filter([Section([2.0], [4.0], "s")]), 0.0)):
+        x = np.exp(2j * np.pi * f * T) if T else 2j * np.pi * f
+        np.testing.assert_allclose(_FilterEval(filt)(x), filt.response(f), rtol=1e-13)
+    rng = np.random.default_rng(0)
+    polys = [[1, 0.3, 0.9], [1, -2, 1], [2, 0, -8], [0, 1, 3], [1, 2, 0], [1, 0, 0], [0, 0, 5], [3.0], [1, 5, 6, 7],
+             [1e-3, 1e3, 1]] + [list(rng.standard_normal(3)) for _ in range(50)]
+    for c in polys:
+        ours, ref = np.sort_complex(_poly_roots(np.array(c, float))), np.sort_complex(np.roots(c).astype(complex))
+        np.testing.assert_allclose(ours, ref, rtol=1e-12, atol=1e-14)
+
+
+def test_plant_zeros_equal_python_control(cr826):
+    """Transmission zeros of K_p G_att + K_d G_rat (one real QZ) against python-control's zeros of the
+    same SISO state space."""
+    for ft in (cr826, load_flight_time(BOOSTER)):
+        loop = open_loop(ft)
+        c = loop.Kp[0] * loop.Cl[0, 0] + loop.Kd[0] * loop.Cl[0, 1]
+        theirs = control.ss(loop.A[0], loop.B[0][:, None], c[None, :], [[0.0]]).zeros()
+        theirs = theirs[np.isfinite(theirs) & (np.abs(theirs) < 1e6)]
+        ours = loop.plant_zeros()
+        ours = ours[np.abs(ours) < 1e6]
+        assert ours.size == theirs.size
+        for z in theirs:
+            assert np.min(np.abs(ours - z)) <= 1e-6 * max(1.0, abs(z))
+
+
+def test_without_numba_the_numpy_path_gives_the_same_margins(monkeypatch):
+    """numba is optional: without it every refinement and evaluation runs in numpy, with the same
+    margins and verdicts."""
+    pytest.importorskip("numba")
+    from workbench import loop_kernels
+
+    ft = load_flight_time(BOOSTER)
+    fast, _, _ = vehicle_margins(ft)
+    monkeypatch.setattr(loop_kernels, "numba", None)
+    assert not loop_kernels.available() and open_loop(ft).refiner() is None
+    slow, _, _ = vehicle_margins(ft)
+    assert len(fast.crossings) == len(slow.crossings)
+    for a, b in zip(fast.crossings, slow.crossings, strict=True):
+        assert a["type"] == b["type"] and a["region"] == b["region"]
+        assert a["frequency_hz"] == pytest.approx(b["frequency_hz"], rel=1e-10)
+        assert a["value"] == pytest.approx(b["value"], abs=1e-8)
+    for a, b in zip(fast.modes, slow.modes, strict=True):
+        assert a["peak_gain_db"] == pytest.approx(b["peak_gain_db"], abs=1e-9)
+    assert fast.stability == slow.stability

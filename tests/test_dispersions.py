@@ -85,3 +85,46 @@ def test_delay_choices(booster):
     cs = sample_dispersions(booster, DispersionSpec(delay_choices_s=(0.0, 0.02)), 30, seed=1)
     base = PDAutopilot.from_flight_time(booster).delay_s
     assert set(np.round(cs.delay_s - base, 12)) <= {0.0, 0.02}
+
+
+def _subset(cs, idx):
+    """Cases ``idx`` of a DispersionSet (batched arrays sliced, shared parameters kept)."""
+    from workbench.dispersions import DispersionSet
+
+    n = cs.n
+    cut = {k: (np.asarray(v)[idx] if np.ndim(v) and np.shape(v)[0] == n else v) for k, v in cs.params.items()}
+    fac = {k: np.asarray(v)[idx] for k, v in cs.factors.items()}
+    return DispersionSet(cut, cs.Kp[idx], cs.Kd[idx], cs.delay_s[idx], fac)
+
+
+def test_a_loop_on_the_stability_boundary_is_reported_marginal(booster):
+    """Kp and Kd raised by the rigid gain margin put L = -1 at the phase crossover: a closed-loop pole on
+    the unit circle.  Whatever the two verdicts say there, the case is reported MARGINAL (JSON, table),
+    not as a disagreement; the nominal loop is not marginal."""
+    nominal, _, _ = vehicle_margins(booster)
+    assert nominal.stability["marginal"] is False
+    k = 10 ** (nominal.margins["rigid_gain_margin"]["value"] / 20)
+    ap = PDAutopilot.from_flight_time(booster)
+    res, _, _ = vehicle_margins(booster, dataclasses.replace(ap, Kp=ap.Kp * k, Kd_s=ap.Kd_s * k))
+    st = res.stability
+    assert st["marginal"] is True and st["nearest_pole_to_boundary_per_s"] < 1e-6
+    assert "MARGINAL" in res.table()
+    assert res.to_dict()["stability"]["marginal"] is True
+
+
+def test_the_grazing_dispersion_case_is_resolved_and_reported_marginal(booster):
+    """Case 845 of the benchmark's dispersion (seed 2026): a closed-loop pair at |z| = 1 + 5e-7, the
+    Nyquist curve passing 1e-4 from -1 (delay margin 2e-5 s) and crossing the negative real axis twice
+    between two grid points.  The split of that grid interval finds both crossings, so the Nyquist count
+    and the angle-based winding agree with the eigenvalues (unstable); the case is reported marginal."""
+    ap = PDAutopilot.from_flight_time(booster, delay_s=0.02)
+    cs = sample_dispersions(booster, DispersionSpec(delay_choices_s=(0.0, 0.02)), 1000, seed=2026, autopilot=ap)
+    res = run_dispersion(booster, autopilot=ap, cases=_subset(cs, np.array([0, 845])))
+    st, bm = res.stability, res.margins
+    assert bm.delay_margin_s[1] < 1e-4
+    assert list(st.marginal) == [False, True]
+    assert bool(st.stable[1]) is False and st.eig_unstable[1] == 2
+    assert np.all(st.agree) and np.array_equal(st.winding_ccw, st.encirclements_ccw)
+    w = res.worst()["closed_loop"]
+    assert w["marginal_cases"] == [1] and w["nyquist_disagreements"] == 0
+    assert "MARGINAL" in res.table() and "Nyquist/eigenvalue disagreements: 0" in res.table()

@@ -233,3 +233,67 @@ def test_figures_are_written(tmp_path):
     save_figure(bode_figure(f[0], L[0], res), tmp_path / "bode.png")
     save_figure(nichols_figure(f[0], L[0], extra=[(f[0], 0.8 * L[0])]), tmp_path / "nichols.png")
     assert (tmp_path / "bode.png").stat().st_size > 1000 and (tmp_path / "nichols.png").stat().st_size > 1000
+
+
+def test_refinement_needs_few_model_calls_and_matches_a_dense_search():
+    """Safeguarded Newton on every bracket and peak at once: a handful of model calls in all (not
+    one per bisection or golden-section step), and the peak equals a dense search."""
+    sys, modes = _mode_loop(20.0, 30.0)
+    f, L, ev = _loop(sys, f_max_hz=100.0)
+    calls = []
+
+    def counting(case, fq):
+        calls.append(np.size(fq))
+        return ev(case, fq)
+    bm = compute_margins(f, L, counting, modes, Criteria())
+    assert len(calls) <= 6
+    fine = np.linspace(2.95, 3.05, 2_000_001)
+    assert bm.mode_peak_gain_db[0, 0] == pytest.approx(20 * np.log10(np.abs(ev(0, fine)).max()), abs=1e-8)
+    _, _, (g, p, wp, wg) = _all(control.tf(1.5 / (s * (s + 1) * (s + 2))))
+    assert wp == pytest.approx([np.sqrt(2)], rel=1e-12)
+
+
+def test_peak_next_to_a_repeated_grid_point():
+    """Resonance clusters fold points below 0 Hz onto one value, so a grid can repeat a point; the
+    peak search must bracket between *distinct* neighbours."""
+    sys, modes = _mode_loop(1.0, 4.0)
+    f, L, ev = _loop(sys, f_max_hz=100.0)
+    j = int(np.argmax(np.abs(L[0]) * ((f[0] > 2.9) & (f[0] < 3.1))))
+    f2 = np.insert(f[0], j, f[0, j])[None]
+    bm = compute_margins(f2, ev(0, f2[0])[None], ev, modes, Criteria())
+    ref = compute_margins(f, L, ev, modes, Criteria())
+    assert bm.mode_peak_gain_db[0, 0] == pytest.approx(ref.mode_peak_gain_db[0, 0], abs=1e-9)
+    assert bm.mode_peak_frequency_hz[0, 0] == pytest.approx(ref.mode_peak_frequency_hz[0, 0], rel=1e-8)
+
+
+def test_a_curve_grazing_minus_one_between_grid_points():
+    """L = -r(f) e^{j phi(f)} with r = e^{k (f - 1)} (|L| = 1 at 1 Hz) and phi = eps - c (f - 1)^2: the
+    curve dips across the negative real axis at 1 -+ sqrt(eps / c) Hz, both inside one grid interval
+    whose ends show no sign change of Im L.  The refined gain crossover lies on the other side, so the
+    interval is split and both phase crossovers are found (closed forms)."""
+    k, eps, c = 2.0, 1e-3, 10.0
+
+    def ev(case, fq):
+        fq = np.asarray(fq, float)
+        return -np.exp(k * (fq - 1.0)) * np.exp(1j * (eps - c * (fq - 1.0) ** 2))
+    f = np.array([[0.5, 0.9, 0.97, 1.03, 1.2, 2.0]])
+    cr = compute_margins(f, ev(0, f), ev, NO_MODES, Criteria()).crossings
+    ph = cr.kind == 1
+    d = np.sqrt(eps / c)
+    np.testing.assert_allclose(cr.frequency_hz[ph], [1 - d, 1 + d], rtol=1e-10)
+    np.testing.assert_allclose(cr.gain_db[ph], 20 / np.log(10) * k * np.array([-d, d]), rtol=1e-8)
+    np.testing.assert_allclose(cr.frequency_hz[cr.kind == 0], [1.0], rtol=1e-12)
+    assert list(cr.direction[ph]) == [-1.0, 1.0]       # Im L = -r sin(phi) falls through 0, then rises
+    # without the split neither would be seen: the grid ends of the interval have Im L of one sign
+    Lg = ev(0, f[0])
+    assert np.sign(Lg[2].imag) == np.sign(Lg[3].imag)
+
+
+def test_unwrap_equals_numpy():
+    from workbench.margins import _unwrap
+
+    rng = np.random.default_rng(1)
+    for shape in [(1, 800), (5, 300), (7,)]:
+        p = np.angle(np.exp(1j * np.cumsum(rng.uniform(-3.5, 3.5, size=shape), axis=-1)))
+        p[..., 3] = np.pi
+        np.testing.assert_array_equal(_unwrap(p), np.unwrap(p, axis=-1))

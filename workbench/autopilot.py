@@ -36,8 +36,10 @@ from pathlib import Path
 
 import numpy as np
 import scipy.linalg
+import scipy.linalg.lapack
 import scipy.signal
 
+from . import loop_kernels
 from .errors import DesignError, ValidationError
 from .filters import Filter
 from .frequency_response import FrequencyResponse
@@ -49,6 +51,84 @@ __all__ = ["PDAutopilot", "LoopModel", "open_loop", "closed_loop_poles", "requir
            "BlendResult", "blend_rate_gyros", "filter_state_space"]
 
 _COND_LIMIT = 1e8
+_ROW_CHUNK = 384        # rows per matrix product: OpenBLAS threads larger ones (here from ~800 rows of
+                        # 23 x 4), which on a shared machine costs far more than it saves at these sizes
+
+
+def _rows_matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a [..., m, k] @ b [..., k, o]`` in chunks of at most ``_ROW_CHUNK`` rows (each product
+    small enough for single-threaded BLAS)."""
+    m = a.shape[-2]
+    if m <= _ROW_CHUNK:
+        return a @ b
+    out = np.empty(np.broadcast_shapes(a.shape[:-2], b.shape[:-2]) + (m, b.shape[-1]), np.result_type(a, b))
+    for r in range(0, m, _ROW_CHUNK):
+        out[..., r:r + _ROW_CHUNK, :] = a[..., r:r + _ROW_CHUNK, :] @ b
+    return out
+
+
+class _FilterEval:
+    """A single-domain filter (sections at one rate, see :class:`PDAutopilot`) as stacked
+    coefficient arrays, evaluated at ``x`` (``s``, or ``z`` on the unit circle) by Horner
+    over all sections at once -- the same response as :meth:`Filter.response`."""
+
+    def __init__(self, filt: Filter):
+        k = max(sec.num.size for sec in filt.sections)
+        ns = len(filt.sections)
+        b, a = np.zeros((ns, k)), np.zeros((ns, k))
+        for i, sec in enumerate(filt.sections):     # descending powers: pad in front
+            b[i, k - sec.num.size:] = sec.num
+            a[i, k - sec.den.size:] = sec.den
+        # coefficient axis first: one section -> [k] scalars, several -> [k, ns, 1] columns
+        self.ns, self.k = ns, k
+        self.b, self.a = (b[0], a[0]) if ns == 1 else (b.T[:, :, None], a.T[:, :, None])
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        b, a = self.b, self.a
+        if self.k == 1:                 # gains only
+            return np.full(x.shape, np.prod(b[0] / a[0]), complex)
+        else:
+            num, den = b[0] * x + b[1], a[0] * x + a[1]
+            for c in range(2, self.k):
+                num, den = num * x + b[c], den * x + a[c]
+            h = num / den
+        return h if self.ns == 1 else np.prod(h, axis=0)
+
+
+def _poly_roots(c: np.ndarray) -> np.ndarray:
+    """Roots of a polynomial (descending coefficients) as :func:`numpy.roots` gives them,
+    in closed form up to degree 2 (the filters' biquads; the stable quadratic formula)."""
+    c = [float(v) for v in c]
+    while c and c[0] == 0.0:
+        c.pop(0)
+    zeros = 0
+    while c and c[-1] == 0.0:
+        c.pop()
+        zeros += 1
+    if len(c) > 3:
+        r = np.roots(c).astype(complex)
+    elif len(c) == 3:
+        a, b, k = c
+        disc = b * b - 4.0 * a * k
+        if disc >= 0.0:
+            q = -0.5 * (b + math.copysign(math.sqrt(disc), b))
+            r = np.array([q / a, k / q], complex)
+        else:
+            re, im = -b / (2.0 * a), math.sqrt(-disc) / (2.0 * abs(a))
+            r = np.array([complex(re, im), complex(re, -im)])
+    elif len(c) == 2:
+        r = np.array([-c[1] / c[0]], complex)
+    else:
+        r = np.zeros(0, complex)
+    return np.concatenate([r, np.zeros(zeros, complex)]) if zeros else r
+
+
+def _filter_roots(filt: Filter | None) -> tuple[np.ndarray, np.ndarray]:
+    """(poles, zeros) of a filter, every section in its own plane."""
+    if filt is None:
+        return np.zeros(0, complex), np.zeros(0, complex)
+    return (np.concatenate([_poly_roots(sec.den) for sec in filt.sections]),
+            np.concatenate([_poly_roots(sec.num) for sec in filt.sections]))
 
 
 # ------------------------------------------------------------------ autopilot
@@ -135,14 +215,21 @@ def filter_state_space(filt: Filter | None):
         return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1))
     A, B, C, D = np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1))
     for s in filt.sections:
-        num = np.trim_zeros(s.num, "f")
-        a, b, c, d = scipy.signal.tf2ss(num if num.size else [0.0], s.den)
-        a, b, c, d = (np.atleast_2d(m).astype(float) for m in (a, b, c, d))
-        if a.size == 0:
-            a, b, c = np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0))
+        # controller canonical form of num/den (equal lengths; the form of scipy.signal.tf2ss)
+        den, num = s.den / s.den[0], s.num / s.den[0]
+        k = den.size - 1
+        a = np.zeros((k, k))
+        a[:1] = -den[1:]
+        a[1:, :-1] = np.eye(k - 1) if k > 1 else a[1:, :-1]
+        b = np.zeros((k, 1))
+        b[:1] = 1.0
+        c = (num[1:] - num[0] * den[1:])[None, :]
+        d = np.array([[num[0]]])
         # series: previous (A,B,C,D) then this section
         n1, n2 = A.shape[0], a.shape[0]
-        A = np.block([[A, np.zeros((n1, n2))], [b @ C, a]])
+        An = np.zeros((n1 + n2, n1 + n2))
+        An[:n1, :n1], An[n1:, :n1], An[n1:, n1:] = A, b @ C, a
+        A = An
         B = np.vstack([B, b @ D])
         C = np.hstack([d @ C, c])
         D = d @ D
@@ -153,13 +240,15 @@ def filter_state_space(filt: Filter | None):
 def _observed_states(A: np.ndarray, C: np.ndarray) -> np.ndarray:
     """States that can reach the outputs (structurally): removes the drift
     position ``z``, unused gyros and attitude lags, whose poles the loop cannot see."""
-    Anz = np.any(A != 0, axis=0)                  # A [nc, n, n]: A[i, j] != 0 -> state j drives state i
-    obs = np.any(C != 0, axis=(0, 1))             # C [nc, 2, n]
+    Anz = (A != 0).any(axis=0)                    # A [nc, n, n]: A[i, j] != 0 -> state j drives state i
+    obs = (C != 0).any(axis=(0, 1))               # C [nc, 2, n]
+    count = obs.sum()
     while True:
-        new = obs | np.any(Anz[obs, :], axis=0)
-        if np.array_equal(new, obs):
+        obs = obs | Anz[obs].any(axis=0)
+        new_count = obs.sum()
+        if new_count == count:
             return obs
-        obs = new
+        count = new_count
 
 
 @dataclass
@@ -190,6 +279,26 @@ class LoopModel:
     Kp: np.ndarray                  # [nc]
     Kd: np.ndarray                  # [nc]
     dense: dict = field(default_factory=dict)   # case -> (Phi, G0, G1, C) or (A, B, C) for ill-conditioned cases
+    A: np.ndarray | None = None     # [nc, n, n] the reduced continuous plant (real), for zeros and the closed loop
+    B: np.ndarray | None = None     # [nc, n] its input column (delta_c)
+    Cl: np.ndarray | None = None    # [nc, 2, n] its loop outputs (attitude, blended rate)
+    vinv: np.ndarray | None = None  # [nc, n, n] V^-1 (identity for dense cases)
+
+    def __post_init__(self):
+        """Evaluation data: per-case residues with the gains folded in, as columns ``[nc, n, k]``
+        (attitude and rate kept apart only when a filter sits on one path), and the filters."""
+        ap = self.autopilot
+        self._filter_roots = [_filter_roots(ap.attitude_filter), _filter_roots(ap.rate_filter)]
+        self._h_att = _FilterEval(ap.attitude_filter) if ap.attitude_filter is not None else None
+        self._h_rat = _FilterEval(ap.rate_filter) if ap.rate_filter is not None else None
+        self._split = self._h_att is not None or self._h_rat is not None
+        kp, kd = self.Kp[:, None], self.Kd[:, None]
+        cols = []
+        for r in ((self.r0, self.r1) if self.digital else (self.r0,)):
+            att, rat = kp * r[:, 0], kd * r[:, 1]
+            cols += [att, rat] if self._split else [att + rat]
+        self._res = np.stack(cols, axis=-1)                                  # [nc, n, k]
+        self._kdata = None
 
     # ------------------------------------------------------------- basics
     @property
@@ -250,20 +359,73 @@ class LoopModel:
 
     def filter_responses(self, f) -> tuple[np.ndarray, np.ndarray]:
         """``H_att(f)``, ``H_rat(f)`` (ones for no filter)."""
-        ap = self.autopilot
-        one = np.ones(np.shape(f), complex)
-        return (ap.attitude_filter.response(f) if ap.attitude_filter else one,
-                ap.rate_filter.response(f) if ap.rate_filter else one)
+        x = self._x(np.ravel(f))
+        one = np.ones(x.size, complex)
+        return tuple((h(x) if h is not None else one).reshape(np.shape(f)) for h in (self._h_att, self._h_rat))
+
+    def _combine(self, g: np.ndarray, x: np.ndarray, w: np.ndarray, frames, delay) -> np.ndarray:
+        """Eq. 7 from the modal sums ``g [..., k]`` (columns of ``_res``) at ``x``: the filters, the
+        fractional-delay term ``1/x``, and the whole-frame (digital) or pure (analog) delay."""
+        k = 2 if self._split else 1
+        if self.digital:
+            g = g[..., :k] + g[..., k:] / x[..., None]
+        if self._split:
+            L = (self._h_att(x.ravel()).reshape(x.shape) * g[..., 0] if self._h_att is not None else g[..., 0]) + \
+                (self._h_rat(x.ravel()).reshape(x.shape) * g[..., 1] if self._h_rat is not None else g[..., 1])
+        else:
+            L = g[..., 0]
+        if self.digital:
+            return L * np.exp(-1j * w * (self.T * frames))
+        return L * np.exp(-x * delay)
 
     def evaluate(self, case, f) -> np.ndarray:
-        """Eq. 7 of seed 000: ``L = K_p H_att G_att + K_d H_rat G_rat`` at (case, f) pairs."""
+        """Eq. 7 of seed 000: ``L = K_p H_att G_att + K_d H_rat G_rat`` at (case, f) pairs.
+
+        A few points go through the compiled loop (:func:`workbench.loop_kernels.evaluate_modal`,
+        when numba is there and no case is dense), more through :meth:`evaluate_numpy`."""
+        shape = np.shape(f)
+        if np.size(f) <= 256 and not self.dense and loop_kernels.available():
+            case = np.broadcast_to(np.asarray(case, np.int64), shape).ravel()
+            return loop_kernels.evaluate_modal(self._kernel_data(), case, np.asarray(f, float).ravel()).reshape(shape)
+        return self.evaluate_numpy(case, f)
+
+    def _kernel_data(self):
+        """The loop's arrays for :mod:`workbench.loop_kernels` (built once per loop)."""
+        if self._kdata is None:
+            ap = self.autopilot
+            self._kdata = loop_kernels.loop_data(self.poles, self._res, self.digital, self.T, self._split,
+                                                 self.whole_frames, self.delay_s, ap.attitude_filter,
+                                                 ap.rate_filter)
+        return self._kdata
+
+    def evaluate_numpy(self, case, f) -> np.ndarray:
+        """:meth:`evaluate` in numpy (the reference of the compiled loop).
+
+        Modal form: ``G(x) = sum_i r_i / (x - p_i)`` (plus ``1/x`` terms for a fractional
+        delay), one product with the gain-weighted residues for all points at once."""
         case = np.asarray(case, int)
         shape = np.shape(f)
         case = np.broadcast_to(case, shape).ravel()
         f = np.asarray(f, float).ravel()
-        g = self.plant_response(case, f)
-        ha, hr = self.filter_responses(f)
-        return (self.Kp[case] * ha * g[:, 0] + self.Kd[case] * hr * g[:, 1]).reshape(shape)
+        w = 2 * np.pi * f
+        x = np.exp(1j * w * self.T) if self.digital else 1j * w
+        if self.nc == 1:
+            g = _rows_matmul(1.0 / (x[:, None] - self.poles[0]), self._res[0])
+            out = self._combine(g, x, w, self.whole_frames[0], self.delay_s[0])
+        else:
+            out = np.empty(f.size, complex)
+            step = max(1, 1_000_000 // max(1, self._res.shape[1] * self._res.shape[2]))
+            for k in range(0, f.size, step):
+                c, sl = case[k:k + step], slice(k, k + step)
+                g = np.einsum("pn,pnk->pk", 1.0 / (x[sl, None] - self.poles[c]), self._res[c])
+                out[sl] = self._combine(g, x[sl], w[sl], self.whole_frames[c], self.delay_s[c])
+        for cc, data in self.dense.items():
+            m = case == cc
+            if m.any():
+                gd = self._dense_response(cc, data, x[m])
+                ha, hr = (h(x[m]) if h is not None else 1.0 for h in (self._h_att, self._h_rat))
+                out[m] = self.Kp[cc] * ha * gd[:, 0] + self.Kd[cc] * hr * gd[:, 1]
+        return out.reshape(shape)
 
     def evaluate_grid(self, f: np.ndarray) -> np.ndarray:
         """``L`` on per-case grids ``f [nc, nf]`` -> ``[nc, nf]`` (batched matrix products)."""
@@ -271,34 +433,35 @@ class LoopModel:
         nc, nf = f.shape
         n = self.lam.shape[1]
         out = np.empty((nc, nf), complex)
-        ha, hr = self.filter_responses(f)
-        res = np.concatenate([self.r0, self.r1], axis=1).transpose(0, 2, 1)      # [nc, n, 4]
         step = max(1, 4_000_000 // max(1, nf * n))
         for c0 in range(0, nc, step):
             sl = slice(c0, c0 + step)
             w = 2 * np.pi * f[sl]
             x = np.exp(1j * w * self.T) if self.digital else 1j * w
-            g = (1.0 / (x[..., None] - self.poles[sl, None, :])) @ res[sl]          # [k, nf, 4]
-            if self.digital:
-                g = (g[..., :2] + g[..., 2:] / x[..., None]) * np.exp(
-                    -1j * w * self.T * self.whole_frames[sl, None])[..., None]
-            else:
-                g = g[..., :2] * np.exp(-x * self.delay_s[sl, None])[..., None]
-            out[sl] = self.Kp[sl, None] * ha[sl] * g[..., 0] + self.Kd[sl, None] * hr[sl] * g[..., 1]
+            g = _rows_matmul(1.0 / (x[..., None] - self.poles[sl, None, :]), self._res[sl])     # [k, nf, cols]
+            out[sl] = self._combine(g, x, w, self.whole_frames[sl, None], self.delay_s[sl, None])
         for cc in self.dense:
-            out[cc] = self.evaluate(np.full(nf, cc), f[cc])
+            out[cc] = self.evaluate_numpy(np.full(nf, cc), f[cc])
         return out
+
+    def refiner(self):
+        """The compiled refinement of crossings and mode peaks on this loop
+        (:func:`workbench.loop_kernels.refine_modal`), or None when numba is missing or a
+        case needs the dense fallback (then the numpy lockstep on :meth:`evaluate` runs)."""
+        if self.dense or not loop_kernels.available():
+            return None
+        data = self._kernel_data()
+
+        def refine(*args, **kw):
+            return loop_kernels.refine_modal(data, *args, **kw)
+        return refine
 
     # ---------------------------------------------------------------- grids
     def fixed_roots(self) -> np.ndarray:
         """Poles and zeros of the filters (z-plane for a digital autopilot) and the
         transmission zeros of the nominal plant loop ``K_p C_att + K_d C_rat`` (s-plane,
         mapped to z), so that lightly damped zeros (tail-wags-dog) get points too."""
-        ap = self.autopilot
-        roots = [np.zeros(0, complex)]
-        for filt in (ap.attitude_filter, ap.rate_filter):
-            if filt is not None:
-                roots += [filt.poles(), filt.zeros()]
+        roots = [r for pz in self._filter_roots for r in pz]
         z = self.plant_zeros()
         if self.digital:  # far-LHP/RHP zeros map outside any useful grid; keep the finite ones
             with np.errstate(over="ignore", invalid="ignore"):
@@ -307,22 +470,34 @@ class LoopModel:
         roots.append(z)
         return np.concatenate(roots)
 
+    def discrete_plant(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The ZOH plant in its physical (reduced) states, real: ``Phi [nc, n, n]``,
+        ``Gamma0``, ``Gamma1 [nc, n]`` of ``x[k+1] = Phi x[k] + Gamma0 u[k-d] + Gamma1 u[k-d-1]``,
+        from the modal data (``V e^(Lambda T) V^-1``); dense cases from their matrix exponentials."""
+        V, vinv = self.vecs, self.vinv
+        Phi = ((V * self.poles[:, None, :]) @ vinv).real
+        G0 = np.einsum("cij,cj->ci", V, self.g0).real
+        G1 = np.einsum("cij,cj->ci", V, self.g1).real
+        for cc, (P, g0, g1, _) in self.dense.items():
+            Phi[cc], G0[cc], G1[cc] = P, g0, g1
+        return Phi, G0, G1
+
     def plant_zeros(self, case: int = 0) -> np.ndarray:
-        """Finite transmission zeros (s-plane) of ``K_p G_att + K_d G_rat`` without filters or delay."""
-        if case in self.dense:
-            return np.zeros(0, complex)
-        lam, cm, b = self.lam[case], self.cm[case], self.g0[case] if not self.digital else None
-        if b is None:   # modal input of the continuous plant: V^-1 B
-            B = self.plant.B if self.plant.B.ndim == 2 else self.plant.B[case]
-            b = np.linalg.solve(self.vecs[case], B[self.keep, 0].astype(complex))
-        c = self.Kp[case] * cm[0] + self.Kd[case] * cm[1]
-        n = lam.size
-        M = np.zeros((n + 1, n + 1), complex)
-        M[:n, :n], M[:n, n], M[n, :n] = np.diag(lam), b, c
+        """Finite transmission zeros (s-plane) of ``K_p G_att + K_d G_rat`` without filters or delay:
+        the finite generalized eigenvalues of the real pencil ``([[A, b], [c, 0]], diag(I, 0))``
+        (one real QZ, LAPACK ``dggev``)."""
+        A, b = self.A[case], self.B[case]
+        c = self.Kp[case] * self.Cl[case, 0] + self.Kd[case] * self.Cl[case, 1]
+        n = A.shape[0]
+        M = np.zeros((n + 1, n + 1))
+        M[:n, :n], M[:n, n], M[n, :n] = A, b, c
         E = np.zeros((n + 1, n + 1))
         E[:n, :n] = np.eye(n)
-        z = scipy.linalg.eigvals(M, E)
-        return z[np.isfinite(z)]
+        alphar, alphai, beta, *_, info = scipy.linalg.lapack.dggev(M, E, compute_vl=0, compute_vr=0)
+        if info != 0:
+            raise DesignError(f"plant_zeros: the QZ iteration failed (LAPACK info {info})")
+        ok = beta != 0
+        return (alphar[ok] + 1j * alphai[ok]) / beta[ok]
 
     def band(self) -> tuple[float, float]:
         """Frequency band of the analysis: a decade below the slowest root up to the
@@ -374,27 +549,49 @@ class LoopModel:
         unstable = self.lam.real > 1e-12 * np.maximum(np.abs(self.lam), 1.0)
         P = np.sum(unstable & seen, axis=1)
         hidden = np.sum(unstable & ~seen, axis=1)
-        for filt in (self.autopilot.attitude_filter, self.autopilot.rate_filter):
-            if filt is not None:
-                p = filt.poles()
-                P = P + int(np.sum(np.abs(p) > 1) if self.digital else np.sum(p.real > 0))
+        for p, _ in self._filter_roots:
+            P = P + int(np.sum(np.abs(p) > 1) if self.digital else np.sum(p.real > 0))
         for cc in self.dense:        # residues are not modal there: count every unstable pole
             P[cc] = np.sum(unstable[cc])
             hidden[cc] = 0
         return P, hidden
 
-    def winding_ccw(self, f: np.ndarray, L: np.ndarray) -> np.ndarray:
+    def winding_ccw(self, f: np.ndarray, L: np.ndarray, L_dc=None, L_nyquist=None, extra=None) -> np.ndarray:
         """Counter-clockwise winding of ``1 + L`` about 0 over the whole contour, from
-        the unwrapped angle of ``1 + L`` on the grid plus the 0 Hz and Nyquist points
+        the angle changes of ``1 + L`` along the grid plus the 0 Hz and Nyquist points
         (an independent check of the crossing count of :mod:`workbench.margins`).
-        The grid must resolve the loop (the angle may not jump by 180 deg or more)."""
+        The samples must resolve the loop (the angle may not jump by 180 deg or more):
+        ``extra = (case, f_hz, L)`` adds points (e.g. the refined crossings, which
+        resolve a curve that grazes -1 between grid points).  ``L_dc``/``L_nyquist [nc]``:
+        ``L`` there, if the caller has it."""
         cases = np.arange(self.nc)
-        cols = [self.evaluate(cases, np.zeros(self.nc))[:, None], np.atleast_2d(L)]
+        f, L = np.atleast_2d(f), np.atleast_2d(L)
+        if extra is not None and np.size(extra[0]) and self.nc == 1:
+            ff = np.concatenate([f[0], np.asarray(extra[1], float)])
+            L = np.concatenate([L[0], np.asarray(extra[2], complex)])[np.argsort(ff, kind="stable")][None]
+        elif extra is not None and np.size(extra[0]):
+            ec, ef, eL = (np.asarray(x) for x in extra)
+            order = np.lexsort((ef, ec))
+            ec, ef, eL = ec[order], ef[order], eL[order]
+            counts = np.bincount(ec, minlength=self.nc)
+            slot = np.arange(ec.size) - (np.cumsum(counts) - counts)[ec]
+            # pad with copies of each row's last grid point (a repeated point adds no angle)
+            pf = np.repeat(f[:, -1:], counts.max(), axis=1)
+            pL = np.repeat(L[:, -1:], counts.max(), axis=1)
+            pf[ec, slot], pL[ec, slot] = ef, eL
+            ff, LL = np.concatenate([f, pf], axis=1), np.concatenate([L, pL], axis=1)
+            L = np.take_along_axis(LL, np.argsort(ff, axis=1, kind="stable"), axis=1)
+        if L_dc is None:
+            L_dc = self.evaluate(cases, np.zeros(self.nc))
+        cols = [np.reshape(L_dc, (-1, 1)), L]
         if self.digital:
-            cols.append(self.evaluate(cases, np.full(self.nc, 0.5 / self.T))[:, None])
-        ang = np.unwrap(np.angle(1.0 + np.concatenate(cols, axis=1)), axis=1)
+            if L_nyquist is None:
+                L_nyquist = self.evaluate(cases, np.full(self.nc, 0.5 / self.T))
+            cols.append(np.reshape(L_nyquist, (-1, 1)))
+        d = np.diff(np.angle(1.0 + np.concatenate(cols, axis=1)), axis=1)
+        d = (d + np.pi) % (2 * np.pi) - np.pi                   # each step's change, in [-pi, pi)
         # the mirrored negative-frequency half doubles the change; 1 + L -> 1 at infinity (analog)
-        return np.rint(2 * (ang[:, -1] - ang[:, 0]) / (2 * np.pi)).astype(int)
+        return np.rint(2 * d.sum(axis=1) / (2 * np.pi)).astype(int)
 
 
 def _reduced_plant(pm: PlantMatrices, keep: np.ndarray) -> PlantMatrices:
@@ -426,34 +623,41 @@ def open_loop(ft: FlightTime, autopilot: PDAutopilot | None = None, params: dict
         if g not in gyros:
             raise ValidationError(f"open_loop: {g!r} is not a rate gyro of this vehicle (have {gyros})")
     pm = plant_matrices(ft, params)
-    A = np.asarray(pm.A)
+    A, B, C, D = (np.asarray(m) for m in (pm.A, pm.B, pm.C, pm.D))
     if A.ndim == 2:
-        A = A[None]
+        A, B, C, D = A[None], B[None], C[None], D[None]
     nc = max([A.shape[0]] + [np.size(x) for x in (Kp, Kd, delay_s) if x is not None])
-    A = np.broadcast_to(A, (nc,) + A.shape[-2:])
-    C = np.broadcast_to(pm.C, (nc,) + pm.C.shape[-2:])
-    D = np.broadcast_to(pm.D, (nc,) + pm.D.shape[-2:])
-    B = np.broadcast_to(pm.B, (nc,) + pm.B.shape[-2:])[..., 0]
+    if A.shape[0] != nc:
+        A, B, C, D = (np.broadcast_to(m, (nc,) + m.shape[-2:]) for m in (A, B, C, D))
+    B = B[..., 0]
     i_att = pm.output_index(f"theta_{ap.attitude_sensor}")
+    i_rat = [pm.output_index(f"rate_{g}") for g in ap.rate_weights]
+    w_rat = np.array(list(ap.rate_weights.values()), float)
     c_att = C[:, i_att]
-    c_rat = sum(w * C[:, pm.output_index(f"rate_{g}")] for g, w in ap.rate_weights.items())
-    d_loop = np.abs(D[:, i_att, 0]).max() + sum(abs(w) * np.abs(D[:, pm.output_index(f"rate_{g}"), 0]).max()
-                                                for g, w in ap.rate_weights.items())
-    if d_loop > 0:
+    c_rat = np.einsum("k,ckn->cn", w_rat, C[:, i_rat])
+    if np.abs(D[:, i_att, 0]).max() + (np.abs(w_rat) * np.abs(D[:, i_rat, 0]).max(axis=0)).sum() > 0:
         raise ValidationError("open_loop: the sensors have direct feedthrough from delta_c; not supported")
     Cl = np.stack([c_att, c_rat], axis=1)                                  # [nc, 2, n]
     keep = _observed_states(A, Cl)
-    A, B, Cl = A[:, keep][:, :, keep], B[:, keep], Cl[:, :, keep]
+    ik = np.flatnonzero(keep)
+    A, B, Cl = A[:, ik[:, None], ik], B[:, ik], Cl[:, :, ik]
     lam, V = np.linalg.eig(A)
-    cond = np.linalg.cond(V)
+    vinv = _inverse(V)
+    with np.errstate(invalid="ignore", over="ignore"):     # 1-norm condition number of the eigenvectors
+        cond = np.abs(V).sum(axis=-2).max(axis=-1) * np.abs(vinv).sum(axis=-2).max(axis=-1)
     good = np.isfinite(cond) & (cond < _COND_LIMIT)
-    Vs = np.where(good[:, None, None], V, np.eye(V.shape[-1]))
-    bm = np.linalg.solve(Vs, B[..., None].astype(complex))[..., 0]        # [nc, n]
+    if not good.all():
+        eye = np.eye(V.shape[-1])
+        Vs = np.where(good[:, None, None], V, eye)
+        vinv = np.where(good[:, None, None], vinv, eye)
+    else:
+        Vs = V
+    bm = np.einsum("cij,cj->ci", vinv, B)                                   # [nc, n] modal input V^-1 B
     cm = Cl @ Vs                                                            # [nc, 2, n]
 
     T = ap.sample_time_s
     delay = np.broadcast_to(np.asarray(ap.delay_s if delay_s is None else delay_s, float), (nc,)).copy()
-    if np.any(delay < 0):
+    if (delay < 0).any():
         raise ValidationError("open_loop: delays must be >= 0")
     if T > 0:
         d = np.floor(delay / T + 1e-9)
@@ -473,7 +677,22 @@ def open_loop(ft: FlightTime, autopilot: PDAutopilot | None = None, params: dict
         r0[cc] = r1[cc] = 0.0
     kp = np.broadcast_to(np.asarray(ap.Kp if Kp is None else Kp, float), (nc,)).copy()
     kd = np.broadcast_to(np.asarray(ap.Kd_s if Kd is None else Kd, float), (nc,)).copy()
-    return LoopModel(ft, ap, pm, keep, lam, V, cm, g0, g1, r0, r1, poles, d.astype(int), eps, delay, kp, kd, dense)
+    return LoopModel(ft, ap, pm, keep, lam, V, cm, g0, g1, r0, r1, poles, d.astype(int), eps, delay, kp, kd, dense,
+                     np.ascontiguousarray(A), np.ascontiguousarray(B), np.ascontiguousarray(Cl), vinv)
+
+
+def _inverse(V: np.ndarray) -> np.ndarray:
+    """Batched inverse; a singular matrix (a defective eigenvalue) gives NaN, not an error."""
+    try:
+        return np.linalg.inv(V)
+    except np.linalg.LinAlgError:
+        out = np.full(V.shape, np.nan, complex)
+        for c in range(V.shape[0]):
+            try:
+                out[c] = np.linalg.inv(V[c])
+            except np.linalg.LinAlgError:
+                pass
+        return out
 
 
 def _dense_case(A, B, C, T, eps):
@@ -495,58 +714,48 @@ def _dense_case(A, B, C, T, eps):
 
 # -------------------------------------------------------- closed-loop poles
 def closed_loop_poles(loop: LoopModel, pade_order: int = 6) -> np.ndarray:
-    """Eigenvalues of the closed loop of every case ``[nc, N]`` (rows padded with 0).
+    """Eigenvalues of the closed loop of every case ``[nc, N]`` (shorter rows padded with NaN).
 
     Digital autopilot: the exact sampled-data closed loop in ``z`` -- discrete plant
     (ZOH), past commands as delay states (modified z-transform for a fractional
     delay), filter states; stable iff all ``|z| < 1``.  Analog autopilot: the
     continuous closed loop in ``s`` with a Pade approximation (``pade_order``) of
-    the delay; stable iff all ``Re s < 0``.  Cases with the same delay structure are
-    assembled and solved as one batch.
+    the delay; stable iff all ``Re s < 0``.  The matrices are real (the discrete
+    plant is ``Phi = V e^(Lambda T) V^-1`` back in the physical states), and cases
+    with the same delay structure are assembled and solved as one batch.
     """
     ap = loop.autopilot
     fa = filter_state_space(ap.attitude_filter)
     fr = filter_state_space(ap.rate_filter)
     nc = loop.nc
     out: list = [None] * nc
-    good = np.array([c not in loop.dense for c in range(nc)])
     if loop.digital:
+        Phi, G0, G1 = loop.discrete_plant()
         keys = loop.whole_frames * 2 + (loop.frac_delay_s > 0)
-        for key in np.unique(keys[good]):
-            idx = np.flatnonzero(good & (keys == key))
-            Phi = _diag(loop.poles[idx])
-            eig = np.linalg.eigvals(_cl_digital(Phi, loop.g0[idx], loop.g1[idx], loop.cm[idx], loop.Kp[idx],
-                                                loop.Kd[idx], int(key // 2), bool(key % 2), fa, fr))
+        groups = [(int(k // 2), bool(k % 2), np.flatnonzero(keys == k)) for k in
+                  (keys[:1] if nc == 1 else np.unique(keys))]
+        for d, frac, idx in groups:
+            eig = np.linalg.eigvals(_cl_digital(Phi[idx], G0[idx], G1[idx], loop.Cl[idx], loop.Kp[idx],
+                                                loop.Kd[idx], d, frac, fa, fr))
             for c, e in zip(idx, eig, strict=True):
                 out[c] = e
-        for c, (Phi, G0, G1, Cm) in loop.dense.items():
-            out[c] = np.linalg.eigvals(_cl_digital(Phi[None], G0[None], G1[None], Cm[None], loop.Kp[[c]],
-                                                   loop.Kd[[c]], int(loop.whole_frames[c]),
-                                                   bool(loop.frac_delay_s[c] > 0), fa, fr))[0]
     else:
-        for c in range(nc):
-            if c in loop.dense:
-                A, B, Cm = loop.dense[c]
-                data = (A[None].astype(complex), B[None].astype(complex), Cm[None].astype(complex))
-            else:
-                data = (_diag(loop.lam[[c]]), loop.g0[[c]], loop.cm[[c]])
-            out[c] = np.linalg.eigvals(_cl_analog(*data, loop.Kp[[c]], loop.Kd[[c]], float(loop.delay_s[c]),
-                                                  pade_order, fa, fr))[0]
+        for tau in np.unique(loop.delay_s):
+            idx = np.flatnonzero(loop.delay_s == tau)
+            eig = np.linalg.eigvals(_cl_analog(loop.A[idx], loop.B[idx], loop.Cl[idx], loop.Kp[idx], loop.Kd[idx],
+                                               float(tau), pade_order, fa, fr))
+            for c, e in zip(idx, eig, strict=True):
+                out[c] = e
+    if len({v.size for v in out}) == 1:
+        return np.array(out)
     width = max(v.size for v in out)
-    return np.array([np.pad(v, (0, width - v.size)) for v in out])
-
-
-def _diag(v: np.ndarray) -> np.ndarray:
-    out = np.zeros(v.shape + (v.shape[-1],), complex)
-    i = np.arange(v.shape[-1])
-    out[..., i, i] = v
-    return out
+    return np.array([np.pad(v.astype(complex), (0, width - v.size), constant_values=np.nan) for v in out])
 
 
 def _controller_rows(Cm, kp, kd, N, n, ia, ir, fa, fr):
     """Rows ``[k, N]`` giving ``u = -(K_p (C_a x_a + D_a y_att) + K_d (C_r x_r + D_r y_rat))``."""
     (_, _, Ca, Da), (_, _, Cr, Dr) = fa, fr
-    u = np.zeros((Cm.shape[0], N), complex)
+    u = np.zeros((Cm.shape[0], N), Cm.dtype)
     u[:, :n] = -(kp[:, None] * Da[0, 0] * Cm[:, 0] + kd[:, None] * Dr[0, 0] * Cm[:, 1])
     u[:, ia] = -kp[:, None] * Ca[0]
     u[:, ir] = -kd[:, None] * Cr[0]
@@ -569,13 +778,14 @@ def _cl_digital(Phi, G0, G1, Cm, kp, kd, d, frac, fa, fr):
     m = d + (1 if frac else 0)                   # past commands kept as states
     N = n + m + na + nr
     ia, ir = slice(n + m, n + m + na), slice(n + m + na, N)
-    M = np.zeros((k, N, N), complex)
-    urow = _controller_rows(Cm, kp, kd, N, n, ia, ir, fa, fr)
+    dtype = np.result_type(Phi, G0, G1, Cm)
+    M = np.zeros((k, N, N), dtype)
+    urow = _controller_rows(Cm.astype(dtype, copy=False), kp, kd, N, n, ia, ir, fa, fr)
 
     def past(j):                                  # rows giving u[k-j]
         if j == 0:
             return urow
-        r = np.zeros((k, N), complex)
+        r = np.zeros((k, N), dtype)
         r[:, n + j - 1] = 1.0
         return r
     M[:, :n, :n] = Phi
@@ -601,8 +811,9 @@ def _cl_analog(A, B, Cm, kp, kd, tau, pade_order, fa, fr):
     nd, na, nr = Ad.shape[0], fa[0].shape[0], fr[0].shape[0]
     N = n + nd + na + nr
     idl, ia, ir = slice(n, n + nd), slice(n + nd, n + nd + na), slice(n + nd + na, N)
-    M = np.zeros((k, N, N), complex)
-    urow = _controller_rows(Cm, kp, kd, N, n, ia, ir, fa, fr)
+    dtype = np.result_type(A, B, Cm)
+    M = np.zeros((k, N, N), dtype)
+    urow = _controller_rows(Cm.astype(dtype, copy=False), kp, kd, N, n, ia, ir, fa, fr)
     ud = Dd[0, 0] * urow                          # delayed command u_d = C_d x_d + D_d u
     ud[:, idl] += Cd[0]
     M[:, :n, :n] = A

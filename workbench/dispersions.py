@@ -29,13 +29,23 @@ from .margins import BatchMargins, Criteria, MarginResult, ModeSet, compute_marg
 from .vehicle import FlightTime
 from .vehicle_model import nominal_parameters
 
-__all__ = ["StabilityCheck", "analyze_loop", "vehicle_margins", "DispersionSpec", "DispersionSet",
-           "sample_dispersions", "DispersionResult", "run_dispersion"]
+__all__ = ["MARGINAL_RATE_PER_S", "StabilityCheck", "analyze_loop", "vehicle_margins", "DispersionSpec",
+           "DispersionSet", "sample_dispersions", "DispersionResult", "run_dispersion"]
+
+
+MARGINAL_RATE_PER_S = 1e-4
+"""A closed loop is *marginal* when a closed-loop pole lies within this growth/decay
+rate of the stability boundary (1/s: ``|ln|z|| / T`` digital, ``|Re s|`` analog), a
+time constant of three hours: neither verdict means anything over a flight, and the
+Nyquist curve then passes -1 so closely (a delay margin of ~1e-5 s) that a frequency
+grid cannot resolve it, so the Nyquist count may disagree with the eigenvalues."""
 
 
 @dataclass
 class StabilityCheck:
-    """Closed-loop verdicts per case ``[nc]``: eigenvalues and Nyquist, which must agree."""
+    """Closed-loop verdicts per case ``[nc]``: eigenvalues and Nyquist, which must agree
+    except in *marginal* cases (a closed-loop pole within :data:`MARGINAL_RATE_PER_S` of
+    the boundary), which are reported as such; the verdict there is the eigenvalues'."""
 
     open_loop_unstable: np.ndarray      # P
     hidden_unstable: np.ndarray         # unstable plant poles the loop cannot see
@@ -43,6 +53,17 @@ class StabilityCheck:
     winding_ccw: np.ndarray             # W from the unwrapped angle of 1 + L (independent)
     eig_unstable: np.ndarray            # closed-loop eigenvalues outside the stability region
     max_pole: np.ndarray                # max |z| (digital) or max Re s (analog)
+    boundary_rate_per_s: np.ndarray     # distance of the nearest closed-loop pole to the boundary, 1/s
+
+    @property
+    def marginal(self) -> np.ndarray:
+        """A closed-loop pole (practically) on the stability boundary."""
+        return self.boundary_rate_per_s < MARGINAL_RATE_PER_S
+
+    @property
+    def disagree(self) -> np.ndarray:
+        """Nyquist count and eigenvalues disagree in a case that is *not* marginal (a defect)."""
+        return ~self.agree & ~self.marginal
 
     @property
     def nyquist_unstable(self) -> np.ndarray:
@@ -65,7 +86,9 @@ class StabilityCheck:
                 "hidden_unstable_poles": int(self.hidden_unstable[i]),
                 "nyquist_encirclements_ccw": int(self.encirclements_ccw[i]),
                 "nyquist_unstable_poles": int(self.nyquist_unstable[i]),
-                "nyquist_agrees_with_eigenvalues": bool(self.agree[i])}
+                "nyquist_agrees_with_eigenvalues": bool(self.agree[i]),
+                "marginal": bool(self.marginal[i]),
+                "nearest_pole_to_boundary_per_s": float(self.boundary_rate_per_s[i])}
 
 
 def analyze_loop(loop: LoopModel, criteria: Criteria, *, points_per_decade: int = 100,
@@ -76,17 +99,29 @@ def analyze_loop(loop: LoopModel, criteria: Criteria, *, points_per_decade: int 
     names, kinds, fm, zm = loop.modes()
     modes = ModeSet(names, kinds, fm, zm)
     cases = np.arange(loop.nc)
-    L_dc = loop.evaluate(cases, np.zeros(loop.nc))
-    L_ny = loop.evaluate(cases, np.full(loop.nc, loop.nyquist_hz)) if loop.digital else None
-    bm = compute_margins(f, L, loop.evaluate, modes, criteria, L_dc=L_dc, L_nyquist=L_ny,
-                         nyquist_hz=loop.nyquist_hz, continuous_time=not loop.digital)
-    P, hidden = loop.open_loop_unstable_poles()
-    eig = closed_loop_poles(loop)
-    if loop.digital:
-        unstable, mx = np.sum(np.abs(eig) >= 1.0, axis=1), np.abs(eig).max(axis=1)
+    if loop.digital:        # 0 Hz and the Nyquist frequency in one call
+        ends = loop.evaluate(np.concatenate([cases, cases]), np.repeat([0.0, loop.nyquist_hz], loop.nc))
+        L_dc, L_ny = ends[:loop.nc], ends[loop.nc:]
     else:
-        unstable, mx = np.sum(eig.real >= 0.0, axis=1), eig.real.max(axis=1)
-    st = StabilityCheck(P, hidden, bm.encirclements_ccw, loop.winding_ccw(f, L), unstable, mx)
+        L_dc, L_ny = loop.evaluate(cases, np.zeros(loop.nc)), None
+    bm = compute_margins(f, L, loop.evaluate, modes, criteria, L_dc=L_dc, L_nyquist=L_ny,
+                         nyquist_hz=loop.nyquist_hz, continuous_time=not loop.digital, refine=loop.refiner())
+    P, hidden = loop.open_loop_unstable_poles()
+    eig = closed_loop_poles(loop)                 # NaN-padded rows
+    amax, amin = (np.nanmax, np.nanmin) if np.isnan(eig).any() else (np.max, np.min)
+    with np.errstate(divide="ignore"):
+        if loop.digital:
+            mag = np.abs(eig)
+            unstable, mx = (mag >= 1.0).sum(axis=1), amax(mag, axis=1)
+            rate = amin(np.abs(np.log(mag)), axis=1) / loop.T
+        else:
+            unstable, mx = (eig.real >= 0.0).sum(axis=1), amax(eig.real, axis=1)
+            rate = amin(np.abs(eig.real), axis=1)
+    cr = bm.crossings
+    inner = cr.endpoint == 0            # the refined crossings as extra samples of the curve
+    L_cr = 10 ** (cr.gain_db[inner] / 20) * np.exp(1j * np.radians(cr.phase_deg[inner]))
+    wind = loop.winding_ccw(f, L, L_dc, L_ny, extra=(cr.case[inner], cr.frequency_hz[inner], L_cr))
+    st = StabilityCheck(P, hidden, bm.encirclements_ccw, wind, unstable, mx, rate)
     return bm, st, f, L
 
 
@@ -109,7 +144,7 @@ def vehicle_margins(ft: FlightTime, autopilot: PDAutopilot | None = None, criter
                 "attitude_sensor": ap.attitude_sensor, "rate_weights": ap.rate_weights,
                 "attitude_filter": ap.attitude_filter.name if ap.attitude_filter else None,
                 "rate_filter": ap.rate_filter.name if ap.rate_filter else None,
-                "grid_points": int(np.unique(f[0]).size), **res.info}
+                "grid_points": int(1 + np.count_nonzero(f[0, 1:] != f[0, :-1])), **res.info}     # distinct points
     return res, loop, f[0]
 
 
@@ -216,9 +251,13 @@ class DispersionResult:
             out[key] = {"value": _num(v[i]), "case": i, "nominal": _num(v[0]),
                         "perturbation": self.case_factors(i)}
         i = int(np.argmax(self.stability.max_pole))
-        out["closed_loop"] = {"unstable_cases": int(np.sum(~self.stability.stable)),
-                              "worst_case": i, "max_pole": float(self.stability.max_pole[i]),
-                              "nyquist_disagreements": int(np.sum(~self.stability.agree))}
+        st = self.stability
+        marginal = np.flatnonzero(st.marginal)
+        out["closed_loop"] = {"unstable_cases": int(np.sum(~st.stable)),
+                              "worst_case": i, "max_pole": float(st.max_pole[i]),
+                              "nyquist_disagreements": int(np.sum(st.disagree)),
+                              "marginal_cases": marginal.tolist(),
+                              "marginal_nyquist_disagreements": int(np.sum(~st.agree & st.marginal))}
         return out
 
     def case_factors(self, i: int) -> dict:
@@ -234,8 +273,16 @@ class DispersionResult:
 
     def table(self) -> str:
         w = self.worst()
-        lines = [f"dispersion: {self.cases.n} cases; closed loop unstable in {w['closed_loop']['unstable_cases']}"
-                 f" (Nyquist/eigenvalue disagreements: {w['closed_loop']['nyquist_disagreements']})",
+        cl = w["closed_loop"]
+        marginal = ""
+        if cl["marginal_cases"]:
+            shown = ", ".join(str(c) for c in cl["marginal_cases"][:10]) + (", ..." if len(cl["marginal_cases"]) > 10
+                                                                             else "")
+            marginal = (f"; MARGINAL (a closed-loop pole within {MARGINAL_RATE_PER_S:g}/s of the boundary, verdict "
+                        f"from the eigenvalues; Nyquist disagrees in {cl['marginal_nyquist_disagreements']}): "
+                        f"{len(cl['marginal_cases'])} case(s): {shown}")
+        lines = [f"dispersion: {self.cases.n} cases; closed loop unstable in {cl['unstable_cases']}"
+                 f" (Nyquist/eigenvalue disagreements: {cl['nyquist_disagreements']}){marginal}",
                  f"{'margin':40s} {'nominal':>10s} {'worst':>10s}  case"]
         for k, v in w.items():
             if k == "closed_loop":

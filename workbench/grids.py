@@ -18,6 +18,9 @@ their aliases).  Everything is numpy and vectorized over a leading batch axis
 
 from __future__ import annotations
 
+import functools
+import math
+
 import numpy as np
 
 __all__ = ["log_grid", "resonance_points", "s_plane", "default_band", "pole_grid", "batch_pole_grid"]
@@ -30,7 +33,10 @@ def log_grid(f_min_hz: float, f_max_hz: float, points_per_decade: int = 100) -> 
     if not (0 < f_min_hz < f_max_hz):
         raise ValueError(f"log_grid: need 0 < f_min_hz < f_max_hz, got {f_min_hz}, {f_max_hz}")
     n = max(2, int(np.ceil(points_per_decade * np.log10(f_max_hz / f_min_hz))) + 1)
-    return np.geomspace(f_min_hz, f_max_hz, n)
+    a = math.log(f_min_hz)
+    f = np.exp(np.arange(n) * ((math.log(f_max_hz) - a) / (n - 1)) + a)      # uniform in log f
+    f[0], f[-1] = f_min_hz, f_max_hz            # exact ends
+    return f
 
 
 def resonance_points(wn_rad_s, zeta, points: int = 24, theta_max_deg: float = 84.0) -> np.ndarray:
@@ -41,13 +47,20 @@ def resonance_points(wn_rad_s, zeta, points: int = 24, theta_max_deg: float = 84
     pole or zero still gets a narrow cluster).  Points below 0 are folded to ``w_d/2``.
     """
     wn = np.asarray(wn_rad_s, float)[..., None]
-    z = np.clip(np.asarray(zeta, float)[..., None], 0.0, 0.999)
+    z = np.minimum(np.maximum(np.asarray(zeta, float)[..., None], 0.0), 0.999)
     wd = wn * np.sqrt(1 - z * z)
     sigma = np.maximum(z, 1e-4) * wn
-    th = np.radians(np.linspace(-theta_max_deg, theta_max_deg, points))
-    w = wd + sigma * np.tan(th)
+    w = wd + sigma * _tan_table(points, theta_max_deg)
     w = np.where(w > 0, w, 0.5 * wd)
     return w / (2 * np.pi)
+
+
+@functools.lru_cache(maxsize=8)
+def _tan_table(points: int, theta_max_deg: float) -> np.ndarray:
+    """``tan(theta)`` at ``points`` angles uniform in ``[-theta_max, theta_max]`` (a constant table)."""
+    t = np.tan(np.radians(np.linspace(-theta_max_deg, theta_max_deg, points)))
+    t.setflags(write=False)
+    return t
 
 
 def s_plane(roots, sample_time_s: float | None = None) -> np.ndarray:
@@ -127,9 +140,12 @@ def batch_pole_grid(poles, sample_time_s: float | None, f_min_hz: float, f_max_h
     base = log_grid(f_min_hz, f_max_hz, points_per_decade)
     parts = [np.broadcast_to(base, (nc, base.size))]
     if fixed_roots is not None and np.size(fixed_roots):
-        fixed = pole_grid(np.ravel(fixed_roots), sample_time_s, f_min_hz=f_min_hz, f_max_hz=f_max_hz,
-                          points_per_decade=2, points_per_mode=points_per_mode,
-                          damping_threshold=damping_threshold)
+        # as pole_grid(fixed_roots, f_min_hz, f_max_hz, points_per_decade=2): clusters plus 2 points a decade
+        wn, zeta, ok = _cluster_inputs(np.ravel(fixed_roots), sample_time_s, damping_threshold)
+        fixed = resonance_points(wn[ok], zeta[ok], points_per_mode).ravel()
+        fixed = np.sort(np.concatenate([log_grid(f_min_hz, f_max_hz, 2),
+                                        fixed[(fixed >= f_min_hz) & (fixed <= f_max_hz)]]))
+        fixed = fixed[np.concatenate([[True], np.diff(fixed) > 1e-12 * fixed[1:]])]      # distinct points
         parts.append(np.broadcast_to(fixed, (nc, fixed.size)))
     wn, zeta, ok = _cluster_inputs(poles, sample_time_s, damping_threshold)
     cols = ok.any(axis=0)                                                  # drop slots no row uses

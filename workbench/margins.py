@@ -13,9 +13,10 @@ reports *every* crossing, not the single pair of numbers of a ``margin()`` call
   ``[-180, 180)`` deg, and the delay margin ``((phase + 180) mod 360) / (360 f)`` s;
 * crossings at 0 Hz and at the Nyquist frequency where ``L`` is real there.
 
-Crossings are located on a grid and refined on the model (Illinois regula falsi
-on ``log|L|`` and ``Im L / |L|`` over log-frequency; mode peaks by golden section),
-all brackets of all cases in lockstep with one model evaluation per step, so their
+Crossings are located on a grid and refined on the model (safeguarded Newton on
+``log|L|`` and ``Im L / |L|`` over log-frequency, finite-difference slopes; mode
+peaks by safeguarded Newton on a central-difference stencil of ``log|L|``), all
+brackets of all cases in lockstep with one model evaluation per step, so their
 frequencies do not depend on the grid.  They are then classified by frequency
 band (rigid body, each slosh and bending mode) against configurable criteria
 (defaults: rigid 6 dB / 30 deg; bending gain-stabilized 6 dB below critical,
@@ -74,7 +75,7 @@ class Criteria:
     @classmethod
     def from_mapping(cls, mapping: dict | None, path="<criteria>", place: str = "criteria") -> Criteria:
         """From a ``[criteria]`` table; an unknown key is an error naming the file and key."""
-        names = {f.name for f in fields(cls)}
+        names = _CRITERIA_KEYS
         kw = {}
         for k, v in (mapping or {}).items():
             if k not in names:
@@ -91,13 +92,28 @@ class Criteria:
         return self.bending_gain_margin_db, self.bending_phase_margin_deg
 
 
+_CRITERIA_KEYS = frozenset(f.name for f in fields(Criteria))
+
+
 # ------------------------------------------------------------------ utilities
+def _unwrap(ph: np.ndarray) -> np.ndarray:
+    """:func:`numpy.unwrap` along the last axis (period 2 pi), without its generic-axis overhead."""
+    d = np.diff(ph, axis=-1)
+    dm = (d + np.pi) % (2 * np.pi) - np.pi
+    dm[(dm == -np.pi) & (d > 0)] = np.pi
+    corr = dm - d
+    corr[np.abs(d) < np.pi] = 0.0
+    out = ph.copy()
+    out[..., 1:] += np.cumsum(corr, axis=-1)
+    return out
+
+
 def continuous_phase_deg(L: np.ndarray) -> np.ndarray:
     """Unwrapped phase (deg) along the last axis, starting in ``(-270, 90]`` deg."""
-    ph = np.unwrap(np.angle(L), axis=-1)
+    ph = _unwrap(np.angle(L))
     first = np.degrees(ph[..., :1])
     shift = 360.0 * np.ceil((-270.0 - first) / 360.0 + 1e-12)
-    shift = np.where(first > 90.0, shift, np.where(first <= -270.0, shift, 0.0))
+    shift = np.where((first > 90.0) | (first <= -270.0), shift, 0.0)
     return np.degrees(ph) + shift
 
 
@@ -106,150 +122,160 @@ def _wrap180(x):
     return (np.asarray(x) + 180.0) % 360.0 - 180.0
 
 
-_GOLDEN_R = (np.sqrt(5) - 1) / 2
-_GOLDEN_STEPS = 40          # golden-section steps per mode peak
-_LOOKAHEAD_POINTS = 600     # at most this many speculative peak points per evaluate call
+_FD_STEP = 1e-7             # forward-difference step of a root's Newton slope (relative, in ln f)
+_PEAK_STENCIL = 1e-3        # central-difference half-step of a peak, as a fraction of its initial bracket
 
 
 def _root_value(kind: np.ndarray, v: np.ndarray) -> np.ndarray:
     """The function whose root is a crossing: ``log|L|`` (kind 0, gain crossover) or
     ``Im L / |L|`` (kind 1, phase crossover)."""
-    return np.where(kind == 0, np.log(np.abs(v) + 1e-300), v.imag / np.maximum(np.abs(v), 1e-300))
-
-
-def _golden_step(lo, hi, x1, x2, left, last: bool):
-    """One golden-section step for a maximum (``left``: it lies in ``[lo, x2]``) ->
-    the new bracket, its inner points and the point to evaluate next (the bracket's
-    midpoint after the ``last`` step), all in log-frequency."""
-    hi = np.where(left, x2, hi)
-    lo = np.where(left, lo, x1)
-    x1n = np.where(left, hi - _GOLDEN_R * (hi - lo), x2)
-    x2n = np.where(left, x1, lo + _GOLDEN_R * (hi - lo))
-    xe = 0.5 * (lo + hi) if last else np.where(left, x1n, x2n)
-    return lo, hi, x1n, x2n, xe
+    a = np.abs(v)
+    return np.where(kind == 0, np.log(a + 1e-300), v.imag / np.maximum(a, 1e-300))
 
 
 def _refine_lockstep(evaluate: Evaluator, root_case, root_kind, ta, tb, peak_case=None, peak_a_hz=None,
-                     peak_b_hz=None, extra_case=None, extra_hz=None, *, tol: float = 1e-12, iters: int = 80):
+                     peak_b_hz=None, extra_case=None, extra_hz=None, *, L_a=None, L_b=None, peak_t0=None,
+                     tol: float = 1e-12, iters: int = 80):
     """Refine every crossing bracket and every mode-peak bracket at once, with ONE
     ``evaluate`` call per step (all points of all brackets of all cases together).
 
-    Roots: Illinois regula falsi on ``t = ln f`` in ``[ta, tb]`` of :func:`_root_value`
-    (per-bracket convergence ``|b - a| <= tol max(1, |b|)`` or an exact zero, at most
-    ``iters`` steps); the root is the last iterate, whose ``L`` is kept.  Peaks:
-    ``_GOLDEN_STEPS`` golden-section steps for the maximum of ``|L|`` on
-    ``[ln a, ln b]``; the peak is the final bracket's midpoint.  Golden section is
-    sequential, so each call evaluates *speculatively* the next ``d`` steps' points
-    for both outcomes of every undecided comparison (``2^d - 1`` points per peak,
-    ``d`` up to 4 while that stays under ``_LOOKAHEAD_POINTS``) and then replays the
-    steps on the values: the same points and result as plain golden section, in
-    ``~40/d`` calls.  The first call also evaluates the bracket ends and ``extra_hz``.
+    Roots (of :func:`_root_value` in ``t = ln f`` on brackets ``ta < tb``): safeguarded
+    Newton.  Each step evaluates the iterate ``x`` and ``x + h`` (forward-difference
+    slope, ``h = 1e-7 max(1, |x|)``); the bracket is kept by the sign of the value at
+    ``x``; the Newton point is taken if it falls inside the bracket, otherwise its
+    midpoint.  Converged when the Newton step is at most ``tol max(1, |x|)`` (or the
+    value is exactly 0): the root is that evaluated iterate, whose ``L`` is kept.  The
+    first iterate is the bracket's regula-falsi point.  Peaks (maximum of ``ln|L|`` on
+    ``[ln a, ln b]``): safeguarded Newton on a central-difference stencil
+    ``x - h, x, x + h`` (``h`` a thousandth of the initial bracket), the bracket kept by
+    the sign of the slope; a Newton point past the bracket is pulled back to within a
+    stencil of its end (and a maximum at a band edge stops there: the caller evaluates
+    the edge); converged when the step is below ``tol`` or ``1e-6 h``.  The peak is the
+    evaluated centre with the largest ``|L|``.  Convergence is quadratic: three or four
+    calls, not the forty of golden section.
 
-    Returns ``(t_root, L_root, g_a, g_b, f_peak_hz, L_peak, L_extra)``, where ``g_a/g_b``
-    are the root function at the initial bracket ends.
+    ``L_a``/``L_b``: ``L`` at the bracket ends if the caller has them (otherwise they are
+    evaluated first); ``peak_t0``: the peaks' starting points (default: the brackets'
+    midpoints); ``extra_hz``: points evaluated with the first step.  Returns
+    ``(t_root, L_root, g_a, g_b, f_peak_hz, L_peak, L_extra)``, where ``g_a/g_b`` are the
+    root function at the initial bracket ends.
     """
     root_case = np.asarray(root_case, int)
     kind = np.asarray(root_kind, int)
-    a, b = np.array(ta, float), np.array(tb, float)
-    nr = a.size
-    L_root = np.zeros(nr, complex)
+    lo_r, hi_r = np.array(ta, float), np.array(tb, float)
+    nr = lo_r.size
     peak_case = np.zeros(0, int) if peak_case is None else np.asarray(peak_case, int)
     npk = peak_case.size
-    lo = np.log(np.asarray(peak_a_hz, float)) if npk else np.zeros(0)
-    hi = np.log(np.asarray(peak_b_hz, float)) if npk else np.zeros(0)
-    x1, x2 = hi - _GOLDEN_R * (hi - lo), lo + _GOLDEN_R * (hi - lo)
-    f_peak, L_peak = np.exp(0.5 * (lo + hi)), np.zeros(npk, complex)
-    depth = 1
-    while depth < 4 and npk * (2 ** (depth + 1) - 1) <= _LOOKAHEAD_POINTS:
-        depth += 1
     extra_case = np.zeros(0, int) if extra_case is None else np.asarray(extra_case, int)
     extra_hz = np.zeros(0) if extra_hz is None else np.asarray(extra_hz, float)
-    state = {"step": 0, "lo": lo, "hi": hi, "x1": x1, "x2": x2, "f1": None, "f2": None}
+    pending_c, pending_f = [extra_case], [extra_hz]        # evaluated with the first step
+    L_extra = None
+    if L_a is None or L_b is None:
+        v = evaluate(np.concatenate([root_case, root_case, extra_case]),
+                     np.concatenate([np.exp(lo_r), np.exp(hi_r), extra_hz]))
+        L_a, L_b, L_extra = v[:nr], v[nr:2 * nr], v[2 * nr:]
+        pending_c, pending_f = [], []
+    L_a, L_b = np.asarray(L_a, complex), np.asarray(L_b, complex)
+    g = _root_value(np.concatenate([kind, kind]), np.concatenate([L_a, L_b]))
+    g_a, g_b = g[:nr], g[nr:]
+    s_lo = np.sign(g_a)                                    # the sign at the lower end of each bracket
 
-    def call(cases, f_hz):
-        """One evaluation: the points ``f_hz`` plus the speculative golden-section points."""
-        st = state
-        m = min(depth, _GOLDEN_STEPS - st["step"]) if npk and st["f1"] is not None else 0
-        if not m:
-            return evaluate(cases, f_hz) if f_hz.size else np.zeros(0, complex)
-        # enumerate: level l has 2^(l-1) branches (bit l-2 of the branch index: the step-l decision)
-        s_lo, s_hi, s_x1, s_x2 = (st[k][:, None] for k in ("lo", "hi", "x1", "x2"))
-        points, states = [], []
-        for lev in range(1, m + 1):
-            last = st["step"] + lev == _GOLDEN_STEPS
-            if lev == 1:
-                left = (st["f1"] > st["f2"])[:, None]
-            else:
-                s_lo, s_hi, s_x1, s_x2 = (np.concatenate([x, x], axis=1) for x in (s_lo, s_hi, s_x1, s_x2))
-                left = np.repeat([False, True], s_lo.shape[1] // 2)[None, :]
-            s_lo, s_hi, s_x1, s_x2, xe = _golden_step(s_lo, s_hi, s_x1, s_x2, left, last)
-            points.append(xe)
-            states.append((s_lo, s_hi, s_x1, s_x2))
-        xs = np.concatenate(points, axis=1)                                  # [npk, 2^m - 1]
-        v = evaluate(np.concatenate([cases, np.repeat(peak_case, xs.shape[1])]),
-                     np.concatenate([f_hz, np.exp(xs).ravel()]))
-        n = f_hz.size
-        vp = v[n:].reshape(npk, xs.shape[1])
-        # replay the m steps on the values: follow the branch of the actual decisions
-        r = np.arange(npk)
-        q = np.zeros(npk, int)
-        f1, f2 = st["f1"], st["f2"]
-        for lev in range(1, m + 1):
-            left = f1 > f2
-            if lev >= 2:
-                q = q + (2 ** (lev - 2)) * left
-            ve = vp[r, 2 ** (lev - 1) - 1 + q]
-            if st["step"] + lev == _GOLDEN_STEPS:
-                f_peak[:], L_peak[:] = np.exp(points[lev - 1][r, q]), ve
-            else:
-                fe = np.abs(ve)
-                f1, f2 = np.where(left, fe, f2), np.where(left, f1, fe)
-        lo_, hi_, x1_, x2_ = (x[r, q] for x in states[-1])
-        st.update(step=st["step"] + m, lo=lo_, hi=hi_, x1=x1_, x2=x2_, f1=f1, f2=f2)
-        return v[:n]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        # ---- roots: start at the regula-falsi point of the bracket
+        x = hi_r - g_b * (hi_r - lo_r) / (g_b - g_a)
+        x = np.where((x > lo_r) & (x < hi_r), x, 0.5 * (lo_r + hi_r))
+        t_root, L_root = x.copy(), np.zeros(nr, complex)
+        active = (g_a != 0) & (g_b != 0)
+        t_root[g_a == 0], L_root[g_a == 0] = lo_r[g_a == 0], L_a[g_a == 0]     # a bracket end is the root
+        t_root[g_b == 0], L_root[g_b == 0] = hi_r[g_b == 0], L_b[g_b == 0]
 
-    v = call(np.concatenate([root_case, root_case, peak_case, peak_case, extra_case]),
-             np.concatenate([np.exp(a), np.exp(b), np.exp(x1), np.exp(x2), extra_hz]))
-    state["f1"], state["f2"] = np.abs(v[2 * nr:2 * nr + npk]), np.abs(v[2 * nr + npk:2 * nr + 2 * npk])
-    L_extra = v[2 * nr + 2 * npk:]
-    g = _root_value(np.concatenate([kind, kind]), v[:2 * nr])
-    fa, fb = g[:nr].copy(), g[nr:].copy()
-    g_a, g_b = fa.copy(), fb.copy()
-    active = np.ones(nr, bool)
+        # ---- peaks: Newton on the stencil, inside [lo, hi]
+        lo = np.log(np.asarray(peak_a_hz, float)) if npk else np.zeros(0)
+        hi = np.log(np.asarray(peak_b_hz, float)) if npk else np.zeros(0)
+        h_pk = _PEAK_STENCIL * (hi - lo)
+        xp = 0.5 * (lo + hi) if peak_t0 is None else np.clip(np.asarray(peak_t0, float), lo, hi)
+        best_t, best_L, best_g = xp.copy(), np.zeros(npk, complex), np.full(npk, -np.inf)
+        pk_active = hi > lo
+        flat = np.flatnonzero(~pk_active)                  # a degenerate bracket: its one point is the peak
+        pending_c.append(peak_case[flat])
+        pending_f.append(np.exp(lo[flat]))
 
-    def peaks_left():
-        return npk > 0 and state["step"] < _GOLDEN_STEPS
-
-    for _ in range(iters):
-        if not active.any() and not peaks_left():
-            break
-        i = np.flatnonzero(active)
-        ai, bi, fai, fbi = a[i], b[i], fa[i], fb[i]
-        denom = fbi - fai
-        c = np.where(denom != 0, bi - fbi * (bi - ai) / np.where(denom != 0, denom, 1.0), 0.5 * (ai + bi))
-        vc = call(root_case[i], np.exp(c))
-        fc = _root_value(kind[i], vc)
-        flip = fc * fbi < 0
-        ai = np.where(flip, bi, ai)
-        a[i], fa[i] = ai, np.where(flip, fbi, 0.5 * fai)
-        b[i], fb[i], L_root[i] = c, fc, vc
-        done = (np.abs(c - ai) <= tol * np.maximum(1.0, np.abs(c))) | (fc == 0)
-        active[i[done]] = False
-    while peaks_left():                 # peaks left after the root iterations ran out
-        call(np.zeros(0, int), np.zeros(0))
-    return b, L_root, g_a, g_b, f_peak, L_peak, L_extra
+        for _ in range(iters):
+            i, j = np.flatnonzero(active), np.flatnonzero(pk_active)
+            n_pre = sum(c.size for c in pending_c)
+            if not (i.size or j.size or n_pre):
+                break
+            xi = x[i]
+            sc = np.maximum(1.0, np.abs(xi))
+            h = np.maximum(np.minimum(_FD_STEP * sc, 0.01 * (hi_r[i] - lo_r[i])), 1e-13 * sc)
+            xj, hj = xp[j], h_pk[j]
+            cj = peak_case[j]
+            v = evaluate(np.concatenate(pending_c + [root_case[i], root_case[i], cj, cj, cj]),
+                         np.concatenate(pending_f + [np.exp(np.concatenate([xi, xi + h, xj - hj, xj, xj + hj]))]))
+            if n_pre:
+                n_ex = sum(c.size for c in pending_c[:-1])
+                if L_extra is None:
+                    L_extra = v[:n_ex]
+                best_L[flat], best_t[flat] = v[n_ex:n_pre], lo[flat]
+                pending_c, pending_f = [], []
+                v = v[n_pre:]
+            ni, nj = i.size, j.size
+            if ni:
+                gg = _root_value(np.concatenate([kind[i], kind[i]]), v[:2 * ni])
+                gx, gh = gg[:ni], gg[ni:]
+                t_root[i], L_root[i] = xi, v[:ni]
+                below = np.sign(gx) == s_lo[i]                 # the root lies above xi
+                lo_r[i] = np.where(below, xi, lo_r[i])
+                hi_r[i] = np.where(below, hi_r[i], xi)
+                step = -gx * h / (gh - gx)
+                xn = xi + step
+                done = (gx == 0) | (np.abs(step) <= tol * sc) | (hi_r[i] - lo_r[i] <= tol * sc)
+                x[i] = np.where((xn > lo_r[i]) & (xn < hi_r[i]), xn, 0.5 * (lo_r[i] + hi_r[i]))
+                active[i[done]] = False
+            if nj:
+                gm, g0, gp = np.log(np.abs(v[2 * ni:].reshape(3, nj)) + 1e-300)
+                better = g0 > best_g[j]
+                best_g[j] = np.where(better, g0, best_g[j])
+                best_t[j] = np.where(better, xj, best_t[j])
+                best_L[j] = np.where(better, v[2 * ni + nj:2 * ni + 2 * nj], best_L[j])
+                d1 = (gp - gm) / (2 * hj)
+                d2 = (gp - 2 * g0 + gm) / (hj * hj)
+                up = d1 > 0                                    # the maximum lies above xj
+                lo[j] = lo_j = np.where(up, xj, lo[j])
+                hi[j] = hi_j = np.where(up, hi[j], xj)
+                step = -d1 / d2
+                xn = xj + step
+                newton = d2 < 0
+                past_hi, past_lo = newton & (xn >= hi_j), newton & (xn <= lo_j)
+                pull = np.minimum(hj, 0.25 * (hi_j - lo_j))
+                xn = np.where(past_hi, hi_j - pull, np.where(past_lo, lo_j + pull, xn))
+                xn = np.where(newton, xn, 0.5 * (lo_j + hi_j))
+                done = (newton & (np.abs(step) <= np.maximum(tol * np.maximum(1.0, np.abs(xj)), 1e-6 * hj))) | \
+                    (past_hi & (hi_j - xj <= 1.001 * hj)) | (past_lo & (xj - lo_j <= 1.001 * hj)) | \
+                    (d1 == 0) | (xn == xj)
+                xp[j] = xn
+                pk_active[j[done]] = False
+    if L_extra is None:
+        L_extra = evaluate(extra_case, extra_hz) if extra_case.size else np.zeros(0, complex)
+    return t_root, L_root, g_a, g_b, np.exp(best_t), best_L, L_extra
 
 
 def _group_min(case: np.ndarray, value: np.ndarray, nc: int):
     """Per case, the minimum of ``value`` and its index (``inf``/``-1`` where a case has none)."""
     out = np.full(nc, np.inf)
     idx = np.full(nc, -1)
-    if case.size:
+    if case.size and nc == 1:
+        i = int(np.argmin(value))
+        out[0], idx[0] = value[i], i
+    elif case.size:
         order = np.lexsort((value, case))
-        first = np.concatenate([[True], np.diff(case[order]) != 0])
+        c = case[order]
+        first = np.empty(c.size, bool)
+        first[0] = True
+        np.not_equal(c[1:], c[:-1], out=first[1:])
         sel = order[first]
-        out[case[sel]] = value[sel]
-        idx[case[sel]] = sel
+        out[c[first]] = value[sel]
+        idx[c[first]] = sel
     return out, idx
 
 
@@ -290,13 +316,14 @@ class Crossings:
             return ((self.phase_deg + 180.0) % 360.0) / 360.0 / self.frequency_hz
 
     def take(self, mask) -> Crossings:
-        return Crossings(*(getattr(self, f.name)[mask] if getattr(self, f.name) is not None else None
-                           for f in fields(self)))
+        return Crossings(*(None if (a := getattr(self, name)) is None else a[mask] for name in _CROSSING_FIELDS))
+
+
+_CROSSING_FIELDS = ("case", "kind", "frequency_hz", "gain_db", "phase_deg", "direction", "endpoint", "region")
 
 
 def _concat(parts: list[Crossings]) -> Crossings:
-    return Crossings(*(np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(Crossings)
-                       if f.name != "region"))
+    return Crossings(*(np.concatenate([getattr(p, name) for p in parts]) for name in _CROSSING_FIELDS[:-1]))
 
 
 def find_crossings(frequency_hz: np.ndarray, L: np.ndarray, evaluate: Evaluator | None = None, *,
@@ -322,7 +349,7 @@ def find_crossings(frequency_hz: np.ndarray, L: np.ndarray, evaluate: Evaluator 
 
 
 def _find_crossings(f, L, evaluate: Evaluator, *, L_dc=None, L_nyquist=None, nyquist_hz=None,
-                    min_gain_db: float = -100.0, peaks=None, extra=None, ph=None):
+                    min_gain_db: float = -100.0, peaks=None, extra=None, ph=None, refine=None):
     """:func:`find_crossings` on checked ``[nc, nf]`` arrays; ``peaks = (case, a_hz, b_hz)``
     brackets of mode peaks and ``extra = (case, f_hz)`` points to evaluate are refined
     in the same lockstep (:func:`_refine_lockstep`); ``ph`` is ``continuous_phase_deg(L)``
@@ -331,7 +358,6 @@ def _find_crossings(f, L, evaluate: Evaluator, *, L_dc=None, L_nyquist=None, nyq
     ph = continuous_phase_deg(L) if ph is None else ph
     logm = np.log(np.abs(L) + 1e-300)
     t = np.log(f)
-    parts = []
     neg = logm < 0
     g_rows, g_cols = np.nonzero(neg[:, :-1] != neg[:, 1:])
     im_neg = L.imag < 0
@@ -342,44 +368,54 @@ def _find_crossings(f, L, evaluate: Evaluator, *, L_dc=None, L_nyquist=None, nyq
     kind = np.concatenate([np.zeros(g_rows.size, int), np.ones(p_rows.size, int)])
     pk = (None, None, None) if peaks is None else peaks
     ex = (None, None) if extra is None else extra
-    t_root, Lr, fa, fb, f_peak, L_peak, L_extra = _refine_lockstep(
-        evaluate, rows, kind, t[rows, cols], t[rows, cols + 1], *pk, *ex)
+    if refine is None:
+        def refine(*args, **kw):
+            return _refine_lockstep(evaluate, *args, **kw)
+    t_root, Lr, fa, fb, f_peak, L_peak, L_extra = refine(
+        rows, kind, t[rows, cols], t[rows, cols + 1], *pk[:3], *ex, L_a=L[rows, cols],
+        L_b=L[rows, cols + 1], peak_t0=pk[3] if len(pk) > 3 else None)
+    # A curve that grazes -1 can cross the negative real axis twice (or the unit circle twice)
+    # between two grid points: no sign change at the grid ends shows it, but the refined crossing
+    # in that interval lies on the other side.  Split such intervals at the crossing and refine.
+    La, Lb = L[rows, cols], L[rows, cols + 1]
+    sa, sb = np.where(kind == 0, np.sign(La.imag), np.sign(logm[rows, cols])), \
+        np.where(kind == 0, np.sign(Lb.imag), np.sign(logm[rows, cols + 1]))
+    sr = np.where(kind == 0, np.sign(Lr.imag), np.sign(np.log(np.abs(Lr) + 1e-300)))
+    graze = np.flatnonzero((sa == sb) & (sr != 0) & (sr != sa) & np.where(kind == 0, Lr.real < 0, True))
+    if graze.size:
+        r2, c2, k2 = np.tile(rows[graze], 2), np.tile(cols[graze], 2), np.tile(1 - kind[graze], 2)
+        ta2 = np.concatenate([t[rows[graze], cols[graze]], t_root[graze]])
+        tb2 = np.concatenate([t_root[graze], t[rows[graze], cols[graze] + 1]])
+        La2, Lb2 = np.concatenate([La[graze], Lr[graze]]), np.concatenate([Lr[graze], Lb[graze]])
+        t2, Lr2, fa2, fb2, *_ = refine(r2, k2, ta2, tb2, L_a=La2, L_b=Lb2)
+        rows, cols, kind = np.concatenate([rows, r2]), np.concatenate([cols, c2]), np.concatenate([kind, k2])
+        t_root, Lr = np.concatenate([t_root, t2]), np.concatenate([Lr, Lr2])
+        fa, fb = np.concatenate([fa, fa2]), np.concatenate([fb, fb2])
     fr = np.exp(t_root)
     # continuous phase: the grid's unwrapped phase at the left end plus the local change
     phr = ph[rows, cols] + np.degrees(np.angle(Lr / L[rows, cols]))
-    d = np.sign(fb - fa)
-    g = kind == 0
-    if g.any():
-        parts.append(Crossings(rows[g], np.zeros(g.sum(), int), fr[g], 20 * np.log10(np.abs(Lr[g])), phr[g],
-                               d[g], np.zeros(g.sum(), int)))
-    p = ~g
-    if p.any():
-        rows_p, fr_p, Lr_p, phr_p, d_p = rows[p], fr[p], Lr[p], phr[p], d[p]
-        ok = Lr_p.real < 0
-        gdb = 20 * np.log10(np.abs(Lr_p) + 1e-300)
-        ok &= gdb > min_gain_db
-        # snap the continuous phase onto the critical line it crosses
-        phr_p = np.round((phr_p + 180.0) / 360.0) * 360.0 - 180.0
-        parts.append(Crossings(rows_p[ok], np.ones(ok.sum(), int), fr_p[ok], gdb[ok], phr_p[ok], d_p[ok],
-                               np.zeros(ok.sum(), int)))
+    gdb = 20 * np.log10(np.abs(Lr) + 1e-300)
+    pc = kind == 1
+    # a phase crossover must be left of the origin and above the floor (not a loop zero); its
+    # continuous phase is snapped onto the critical line it crosses
+    keep = ~pc | ((Lr.real < 0) & (gdb > min_gain_db))
+    phr = np.where(pc, np.rint((phr + 180.0) / 360.0) * 360.0 - 180.0, phr)
+    fields_ = [rows[keep], kind[keep], fr[keep], gdb[keep], phr[keep], np.sign(fb - fa)[keep],
+               np.zeros(int(keep.sum()), int)]
     for Le, where, col, fe in ((L_dc, 1, 0, 0.0), (L_nyquist, 2, -1, nyquist_hz)):
         if Le is None:
             continue
         Le = np.asarray(Le, complex).reshape(nc)
-        real_neg = np.isfinite(Le) & (Le.real < 0) & (np.abs(Le.imag) <= 1e-9 * np.abs(Le))
-        real_neg &= 20 * np.log10(np.abs(Le) + 1e-300) > min_gain_db
-        r = np.flatnonzero(real_neg)
+        ge = 20 * np.log10(np.abs(Le) + 1e-300)
+        r = np.flatnonzero(np.isfinite(Le) & (Le.real < 0) & (np.abs(Le.imag) <= 1e-9 * np.abs(Le))
+                           & (ge > min_gain_db))
         if r.size:
-            phr = np.round((ph[r, col] + 180.0) / 360.0) * 360.0 - 180.0
-            parts.append(Crossings(r, np.ones(r.size, int), np.full(r.size, float(fe)),
-                                   20 * np.log10(np.abs(Le[r])), phr, np.sign(L.imag[r, col]),
-                                   np.full(r.size, where)))
-    if not parts:
-        e = np.zeros(0)
-        return Crossings(e.astype(int), e.astype(int), e, e, e, e, e.astype(int)), f_peak, L_peak, L_extra
-    c = _concat(parts)
-    order = np.lexsort((c.frequency_hz, c.case))
-    return c.take(order), f_peak, L_peak, L_extra
+            extra_ = [r, np.ones(r.size, int), np.full(r.size, float(fe)), ge[r],
+                      np.rint((ph[r, col] + 180.0) / 360.0) * 360.0 - 180.0, np.sign(L.imag[r, col]),
+                      np.full(r.size, where)]
+            fields_ = [np.concatenate([a, b]) for a, b in zip(fields_, extra_, strict=True)]
+    order = np.lexsort((fields_[2], fields_[0]))
+    return Crossings(*(a[order] for a in fields_)), f_peak, L_peak, L_extra
 
 
 def _interpolating_evaluator(f: np.ndarray, L: np.ndarray) -> Evaluator:
@@ -434,14 +470,13 @@ class ModeSet:
         fm = np.atleast_2d(self.frequency_hz)
         lo, hi = fm / (1 + fraction), fm * (1 + fraction)
         if self.nm > 1:
-            order = np.argsort(fm, axis=1)
-            fs = np.take_along_axis(fm, order, 1)
-            mid = np.sqrt(fs[:, 1:] * fs[:, :-1])
-            lo_s = np.concatenate([np.zeros((fm.shape[0], 1)), mid], 1)
-            hi_s = np.concatenate([mid, np.full((fm.shape[0], 1), np.inf)], 1)
-            inv = np.argsort(order, axis=1)
-            lo = np.maximum(lo, np.take_along_axis(lo_s, inv, 1))
-            hi = np.minimum(hi, np.take_along_axis(hi_s, inv, 1))
+            # the nearest mode below / above each mode (same case), and the geometric midpoints
+            other = fm[:, None, :]
+            below = np.where(other < fm[:, :, None], other, 0.0).max(axis=-1)
+            above = np.where(other > fm[:, :, None], other, np.inf).min(axis=-1)
+            lo = np.maximum(lo, np.sqrt(fm * below))
+            with np.errstate(invalid="ignore"):
+                hi = np.minimum(hi, np.where(np.isinf(above), np.inf, np.sqrt(fm * above)))
         return lo, hi
 
 
@@ -511,7 +546,8 @@ class BatchMargins:
 
 
 def compute_margins(frequency_hz, L, evaluate: Evaluator | None, modes: ModeSet, criteria: Criteria, *,
-                    L_dc=None, L_nyquist=None, nyquist_hz=None, continuous_time: bool = False) -> BatchMargins:
+                    L_dc=None, L_nyquist=None, nyquist_hz=None, continuous_time: bool = False,
+                    refine: Callable | None = None) -> BatchMargins:
     """Find every crossing of ``L [nc, nf]`` and classify it (see the module docstring).
 
     ``modes`` gives each case's lightly damped modes; crossings in a mode's band
@@ -521,6 +557,10 @@ def compute_margins(frequency_hz, L, evaluate: Evaluator | None, modes: ModeSet,
     whose peak reaches 0 dB is phase-stabilized (its margin: the smallest distance
     of its gain crossovers to a critical line), otherwise gain-stabilized (margin:
     its peak below 0 dB).
+
+    ``refine``: a drop-in for the lockstep refinement on ``evaluate`` (the arguments of
+    :func:`_refine_lockstep` without the evaluator), e.g. the compiled kernel of a modal
+    loop (:mod:`workbench.loop_kernels`); default the numpy lockstep.
     """
     f = np.atleast_2d(np.asarray(frequency_hz, float))
     L = np.atleast_2d(np.asarray(L, complex))
@@ -532,11 +572,13 @@ def compute_margins(frequency_hz, L, evaluate: Evaluator | None, modes: ModeSet,
 
     def per_case(a):
         a = np.asarray(a, float)
+        if a.shape == (nc, modes.nm):
+            return a
         return np.broadcast_to(a.reshape((-1, modes.nm) if a.size else (1, 0)), (nc, modes.nm))
     modes = ModeSet(modes.names, modes.kinds, per_case(modes.frequency_hz), per_case(modes.damping_ratio))
     lo, hi = modes.bands(criteria.mode_band_fraction)
-    lo = np.broadcast_to(lo, (nc, modes.nm))
-    hi = np.broadcast_to(hi, (nc, modes.nm))
+    if lo.shape != (nc, modes.nm):
+        lo, hi = np.broadcast_to(lo, (nc, modes.nm)), np.broadcast_to(hi, (nc, modes.nm))
 
     # mode peaks: grid maximum inside each band, refined on the model in the same
     # lockstep as the crossings (one evaluate call per step for everything)
@@ -556,25 +598,31 @@ def compute_margins(frequency_hz, L, evaluate: Evaluator | None, modes: ModeSet,
         has = inband.any(-1)
         rows = np.repeat(np.arange(nc), nm)
         jj = j.ravel()
-        a = np.maximum(f[rows, np.maximum(jj - 1, 0)], lo.ravel())      # search inside the band only
-        b = np.minimum(f[rows, np.minimum(jj + 1, nf - 1)], hi.ravel())
+        # the neighbouring *distinct* grid points (a grid may repeat a point), inside the band only
+        if nc == 1:
+            above = np.minimum(np.searchsorted(f[0], f[0, jj], side="right"), nf - 1)
+        else:
+            above = np.minimum(np.sum(f[rows] <= f[rows, jj][:, None], axis=1), nf - 1)
+        a = np.maximum(f[rows, np.maximum(jj - 1, 0)], lo.ravel())
+        b = np.minimum(f[rows, above], hi.ravel())
         b = np.maximum(a, b)
-        edges = [np.clip(edge.ravel(), f[rows, 0], f[rows, -1]) for edge in (lo, hi)]
-        peaks = (rows, a, b)
+        edges = [np.minimum(np.maximum(edge.ravel(), f[rows, 0]), f[rows, -1]) for edge in (lo, hi)]
+        peaks = (rows, a, b, np.log(np.minimum(np.maximum(f[rows, jj], a), b)))
         extra = (np.concatenate([rows, rows]), np.concatenate(edges))
     cr, fpk, Lpk, L_edges = _find_crossings(f, L, evaluate, L_dc=L_dc, L_nyquist=L_nyquist,
-                                            nyquist_hz=nyquist_hz, peaks=peaks, extra=extra, ph=ph)
+                                            nyquist_hz=nyquist_hz, peaks=peaks, extra=extra, ph=ph, refine=refine)
     gainx, phasex = cr.kind == 0, cr.kind == 1
     if nm:
         better = np.abs(Lpk) >= mag[rows, jj]
         fpk = np.where(better, fpk, f[rows, jj])
         Lpk = np.where(better, Lpk, L[rows, jj])
         # a maximum at a band edge (a neighbour's skirt) is taken exactly at the edge, not on the grid
-        for fe, Le in zip(edges, np.split(L_edges, 2), strict=True):
+        for fe, Le in zip(edges, (L_edges[:rows.size], L_edges[rows.size:]), strict=True):
             take = np.abs(Le) > np.abs(Lpk)
             fpk, Lpk = np.where(take, fe, fpk), np.where(take, Le, Lpk)
             if take.any():        # the grid point next to the edge carries the continuous phase
-                near = np.minimum(np.sum(f[rows[take]] < fe[take, None], axis=1), nf - 1)
+                near = np.minimum(np.searchsorted(f[0], fe[take]) if nc == 1 else
+                                  np.sum(f[rows[take]] < fe[take, None], axis=1), nf - 1)
                 jj = jj.copy()
                 jj[take] = near
         pk_db = np.where(has, 20 * np.log10(np.abs(Lpk) + 1e-300).reshape(nc, nm), -np.inf)
@@ -629,11 +677,11 @@ def _assign_regions(cr: Crossings, nc: int, band_lo, band_hi, pk_f, pk_db, lobe_
     logf = np.log(np.maximum(cr.frequency_hz, 1e-300))
     lmin, lmax = logf.min() - 1.0, logf.max() + 1.0
 
-    def key(case, lf):
-        return case + (np.clip(lf, lmin, lmax) - lmin) / (lmax - lmin + 1.0)
+    def key(case, lf):      # sorts by (case, frequency): each case in [case, case + 1)
+        return case + (np.minimum(np.maximum(lf, lmin), lmax) - lmin) / (lmax - lmin + 1.0)
     g = cr.kind == 0
     gkey, gcase, gf, gpm = key(cr.case[g], logf[g]), cr.case[g], cr.frequency_hz[g], cr.phase_margin_deg[g]
-    cases = np.broadcast_to(np.arange(nc)[:, None], (nc, nm))
+    cases = np.repeat(np.arange(nc), nm).reshape(nc, nm)
     lo = np.array(band_lo, float)
     hi = np.array(band_hi, float)
     fp = pk_f
@@ -689,17 +737,17 @@ class MarginResult:
         cr = bm.crossings.take(bm.crossings.case == i)
         names = bm.modes.names
         rows = []
-        for k in range(cr.case.size):
-            region = "rigid" if cr.region[k] < 0 else names[cr.region[k]]
-            if cr.kind[k] == 1:
-                rows.append({"type": "gain_margin", "frequency_hz": float(cr.frequency_hz[k]),
-                             "value": float(cr.gain_margin_db[k]), "unit": "dB", "region": region,
-                             "phase_deg": float(cr.phase_deg[k])})
+        # plain floats, once per array (the properties compute whole arrays)
+        freq, phase, gm = cr.frequency_hz.tolist(), cr.phase_deg.tolist(), cr.gain_margin_db.tolist()
+        pm, dm = cr.phase_margin_deg.tolist(), cr.delay_margin_s.tolist()
+        for k, (kind, reg) in enumerate(zip(cr.kind.tolist(), cr.region.tolist(), strict=True)):
+            region = "rigid" if reg < 0 else names[reg]
+            if kind == 1:
+                rows.append({"type": "gain_margin", "frequency_hz": freq[k], "value": gm[k], "unit": "dB",
+                             "region": region, "phase_deg": phase[k]})
             else:
-                rows.append({"type": "phase_margin", "frequency_hz": float(cr.frequency_hz[k]),
-                             "value": float(cr.phase_margin_deg[k]), "unit": "deg", "region": region,
-                             "phase_deg": float(cr.phase_deg[k]),
-                             "delay_margin_s": _num(cr.delay_margin_s[k])})
+                rows.append({"type": "phase_margin", "frequency_hz": freq[k], "value": pm[k], "unit": "deg",
+                             "region": region, "phase_deg": phase[k], "delay_margin_s": _num(dm[k])})
         c = bm.criteria
         slack = bm.margin_slack()
 
@@ -719,23 +767,23 @@ class MarginResult:
         }
         modes = []
         greq, preq = bm.mode_required()
-        mode_slack = bm.mode_margin()[i]
+        mode_slack = [slack[name][i] for name in names]
+        # row i of every per-mode array, as plain floats
+        fm, zm, pk, pkf, pkp, pmm, gim, grm = (a[i].tolist() for a in (
+            bm.modes.frequency_hz, bm.modes.damping_ratio, bm.mode_peak_gain_db, bm.mode_peak_frequency_hz,
+            bm.mode_peak_phase_deg, bm.mode_phase_margin_deg, bm.mode_gain_increase_db, bm.mode_gain_reduction_db))
         for k, name in enumerate(names):
-            phase_stab = bool(bm.mode_phase_stabilized[i, k])
+            phase_stab = pk[k] >= 0.0                      # BatchMargins.mode_phase_stabilized
             modes.append({
                 "name": name, "kind": bm.modes.kinds[k],
-                "frequency_hz": _num(bm.modes.frequency_hz[i, k]),
-                "damping_ratio": _num(bm.modes.damping_ratio[i, k]),
-                "peak_gain_db": _num(bm.mode_peak_gain_db[i, k]),
-                "peak_frequency_hz": _num(bm.mode_peak_frequency_hz[i, k]),
-                "peak_phase_deg": _num(bm.mode_peak_phase_deg[i, k]),
+                "frequency_hz": _num(fm[k]), "damping_ratio": _num(zm[k]),
+                "peak_gain_db": _num(pk[k]), "peak_frequency_hz": _num(pkf[k]), "peak_phase_deg": _num(pkp[k]),
                 "stabilization": "phase" if phase_stab else "gain",
-                "margin": _num(bm.mode_phase_margin_deg[i, k] if phase_stab else -bm.mode_peak_gain_db[i, k]),
+                "margin": _num(pmm[k] if phase_stab else -pk[k]),
                 "unit": "deg" if phase_stab else "dB",
                 "required": float(preq[k] if phase_stab else greq[k]),
                 "passed": bool(mode_slack[k] >= 0),
-                "gain_increase_margin_db": _num(bm.mode_gain_increase_db[i, k]),
-                "gain_reduction_margin_db": _num(bm.mode_gain_reduction_db[i, k]),
+                "gain_increase_margin_db": _num(gim[k]), "gain_reduction_margin_db": _num(grm[k]),
             })
         return cls(rows, margins, modes, bm.criteria, int(bm.encirclements_ccw[i]),
                    info={"incomplete_band": bool(bm.incomplete[i])})
@@ -786,6 +834,11 @@ class MarginResult:
                        f" (eigenvalues: {st.get('closed_loop_unstable_poles')} unstable; Nyquist: "
                        f"P = {st.get('open_loop_unstable_poles')}, ccw encirclements = {self.encirclements_ccw}, "
                        f"Z = {st.get('nyquist_unstable_poles')})")
+            if st.get("marginal"):
+                out.append(f"  MARGINAL: a closed-loop pole {st.get('nearest_pole_to_boundary_per_s'):.2g}/s from the "
+                           "stability boundary; the verdict is the eigenvalues'"
+                           + ("" if st.get("nyquist_agrees_with_eigenvalues") else
+                              " (the Nyquist count, which cannot resolve so close a pass at -1, disagrees)"))
         out.append(f"{'margin':24s} {'value':>16s} {'':14s} {'required':>10s}  result")
         for k, m in self.margins.items():
             out.append(f"{k:24s} {fmt(m['value'], m['unit']):>16s} {hz(m['frequency_hz']):14s} "

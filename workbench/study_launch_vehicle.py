@@ -170,7 +170,8 @@ def dispersion_rows(disp: DispersionResult, prefix: str) -> list[SummaryRow]:
     bad = int(np.sum(~st.stable))
     rows.append(SummaryRow(f"{prefix}closed-loop unstable cases", float(bad), "cases", 0.0, float(-bad), "<=",
                            f"of {disp.cases.n}", bad == 0,
-                           f"Nyquist/eigenvalue disagreements: {int(np.sum(~st.agree))}", digits=0))
+                           f"Nyquist/eigenvalue disagreements: {int(np.sum(st.disagree))}, "
+                           f"marginal cases: {int(np.sum(st.marginal))}", digits=0))
     return rows
 
 

@@ -112,14 +112,14 @@ def plant_matrices(ft: FlightTime, params: dict | None = None) -> PlantMatrices:
     (actuator and sensor models, which sensors, tanks, modes) comes from ``ft``.
     """
     p = nominal_parameters(ft) if params is None else params
-    bs = _batch_shape(p)
+    bs = () if params is None else _batch_shape(p)
     P = {k: np.asarray(v, float) for k, v in p.items()}
 
     def g(k):  # a scalar parameter broadcast to the batch shape
-        return np.broadcast_to(P[k], bs)
+        return P[k] if P[k].shape == bs else np.broadcast_to(P[k], bs)
 
     def gv(k, n):  # a per-mode parameter -> [..., n]
-        return np.broadcast_to(P[k], bs + (n,))
+        return P[k] if P[k].shape == bs + (n,) else np.broadcast_to(P[k], bs + (n,))
 
     ns, nb = len(ft.slosh), len(ft.bending)
     sens = ft.sensors
@@ -138,7 +138,7 @@ def plant_matrices(ft: FlightTime, params: dict | None = None) -> PlantMatrices:
                       gv("slosh_damping_ratio", ns))
     wb, zb, mb = gv("bending_frequency_rad_s", nb), gv("bending_damping_ratio", nb), gv("bending_mass_kg", nb)
     phg, slg, phcp = gv("phi_gimbal", nb), gv("slope_gimbal", nb), gv("phi_cp", nb)
-    slope_s = np.broadcast_to(P["slope_sensor"], bs + (nb, nsens))
+    slope_s = P["slope_sensor"] if not bs else np.broadcast_to(P["slope_sensor"], bs + (nb, nsens))
     phs = np.broadcast_to(P["phi_slosh"], bs + (nb, ns)) if ft.slosh_bending_coupling else np.zeros(bs + (nb, ns))
     m_tot = m0 + ms.sum(-1)
     drag = tt - m_tot * a                      # D = T_T - m_T a (lv_model.md 1.4)
@@ -206,12 +206,15 @@ def plant_matrices(ft: FlightTime, params: dict | None = None) -> PlantMatrices:
         Aact, Bact = np.zeros(bs + (0, 0)), np.zeros(bs + (0,))
     elif act.model == "second_order":
         na, w, z = 2, act.omega_rad_s, act.damping_ratio
-        Aact = np.broadcast_to(np.array([[0.0, 1.0], [-w * w, -2 * z * w]]), bs + (2, 2))
-        Bact = np.broadcast_to(np.array([0.0, w * w]), bs + (2,))
+        Aact, Bact = np.array([[0.0, 1.0], [-w * w, -2 * z * w]]), np.array([0.0, w * w])
+        if bs:
+            Aact, Bact = np.broadcast_to(Aact, bs + (2, 2)), np.broadcast_to(Bact, bs + (2,))
     else:
         na, kc, w, z = 3, act.K_c_per_s, act.omega_c_rad_s, act.zeta_c
-        Aact = np.broadcast_to(np.array([[0, 1, 0], [0, 0, 1], [-kc * w * w, -w * w, -2 * z * w]], float), bs + (3, 3))
-        Bact = np.broadcast_to(np.array([0.0, 0.0, kc * w * w]), bs + (3,))
+        Aact = np.array([[0, 1, 0], [0, 0, 1], [-kc * w * w, -w * w, -2 * z * w]], float)
+        Bact = np.array([0.0, 0.0, kc * w * w])
+        if bs:
+            Aact, Bact = np.broadcast_to(Aact, bs + (3, 3)), np.broadcast_to(Bact, bs + (3,))
 
     gyros = [k for k, s in enumerate(sens) if "rate_gyro" in s.kinds]
     atts = [k for k, s in enumerate(sens) if "attitude" in s.kinds]
@@ -256,13 +259,6 @@ def plant_matrices(ft: FlightTime, params: dict | None = None) -> PlantMatrices:
     states = (["z", "theta"] + [f"xi_{s.name}" for s in ft.slosh] + [m.name for m in ft.bending])
     states = states + [f"{s}_dot" for s in states]
     states += ["delta", "delta_dot", "delta_ddot"][:na]
-    outputs, crows, drows = [], [], []
-
-    def out(name, row, drow=None):
-        outputs.append(name)
-        crows.append(row)
-        drows.append(np.zeros(bs + (2,)) if drow is None else drow)
-
     base = 2 * nq + na
     rate_rows = {}
     for j, k in enumerate(gyros):
@@ -291,37 +287,27 @@ def plant_matrices(ft: FlightTime, params: dict | None = None) -> PlantMatrices:
             r[..., i0] = 1.0
         att_rows[sens[k].name] = r
 
+    # ---- outputs: the loop's two signals, every sensor, then state selectors
     ap = ft.autopilot
-    out("theta_meas", att_rows[ap.attitude_sensor])
-    blend = sum(w * rate_rows[s] for s, w in ap.rate_weights.items())
-    out("rate_blend", blend)
-    for s, r in att_rows.items():
-        out(f"theta_{s}", r)
-    for s, r in rate_rows.items():
-        out(f"rate_{s}", r)
-    for name, idx in (("z", iz), ("theta", ith), ("z_dot", nq + iz), ("theta_dot", nq + ith)):
-        row = np.zeros(bs + (n,))
-        row[..., idx] = 1.0
-        out(name, row)
-    row = np.zeros(bs + (n,))
-    row[..., ith] = 1.0
-    row[..., nq + iz] = 1.0 / vel
-    drow = np.zeros(bs + (2,))
-    drow[..., 1] = -1.0 / vel
-    out("alpha", row, drow)
-    row = np.zeros(bs + (n,))
-    drow = np.zeros(bs + (2,))
+    sensed = [att_rows[ap.attitude_sensor], sum(w * rate_rows[s] for s, w in ap.rate_weights.items()),
+              *att_rows.values(), *rate_rows.values()]
+    outputs = (["theta_meas", "rate_blend"] + [f"theta_{s}" for s in att_rows] + [f"rate_{s}" for s in rate_rows]
+               + ["z", "theta", "z_dot", "theta_dot", "alpha", "delta"] + list(states[2:nq]))
+    ns_out = len(sensed)
+    C = np.zeros(bs + (len(outputs), n))
+    D = np.zeros(bs + (len(outputs), 2))
+    C[..., :ns_out, :] = np.stack(sensed, axis=-2)
+    i_alpha, i_delta = ns_out + 4, ns_out + 5
+    sel_rows = list(range(ns_out, ns_out + 4)) + list(range(i_delta + 1, len(outputs)))
+    sel_cols = [iz, ith, nq + iz, nq + ith] + ixi.tolist() + ieta.tolist()
+    C[..., sel_rows, sel_cols] = 1.0
+    C[..., i_alpha, ith] = 1.0                                 # alpha = theta + z'/V - v_w/V
+    C[..., i_alpha, nq + iz] = 1.0 / vel
+    D[..., i_alpha, 1] = -1.0 / vel
     if na:
-        row[..., 2 * nq] = 1.0
+        C[..., i_delta, 2 * nq] = 1.0
     else:
-        drow[..., 0] = 1.0
-    out("delta", row, drow)
-    for idx, name in zip(np.r_[ixi, ieta], states[2:nq], strict=True):
-        row = np.zeros(bs + (n,))
-        row[..., idx] = 1.0
-        out(name, row)
-    C = np.stack(crows, axis=-2)
-    D = np.stack(drows, axis=-2)
+        D[..., i_delta, 0] = 1.0
     modes = tuple((f"slosh_{s.name}", "slosh", 2 + j) for j, s in enumerate(ft.slosh)) + tuple(
         (m.name, "bending", 2 + ns + i) for i, m in enumerate(ft.bending))
     weights = np.concatenate([m_tot[..., None], M[..., ith, ith][..., None], ms, mb], axis=-1)
