@@ -213,27 +213,24 @@ def filter_state_space(filt: Filter | None):
     (sections in series); unity for None."""
     if filt is None:
         return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1))
-    A, B, C, D = np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1))
-    for s in filt.sections:
-        # controller canonical form of num/den (equal lengths; the form of scipy.signal.tf2ss)
-        den, num = s.den / s.den[0], s.num / s.den[0]
+    secs = [(s.den / s.den[0], s.num / s.den[0]) for s in filt.sections]
+    n = sum(den.size - 1 for den, _ in secs)
+    A, B, C = np.zeros((n, n)), np.zeros((n, 1)), np.zeros((1, n))
+    D, off = 1.0, 0
+    for den, num in secs:
+        # controller canonical form of num/den (equal lengths; the form of scipy.signal.tf2ss), in
+        # series after the previous sections: its input is their output C x + D u
         k = den.size - 1
-        a = np.zeros((k, k))
-        a[:1] = -den[1:]
-        a[1:, :-1] = np.eye(k - 1) if k > 1 else a[1:, :-1]
-        b = np.zeros((k, 1))
-        b[:1] = 1.0
-        c = (num[1:] - num[0] * den[1:])[None, :]
-        d = np.array([[num[0]]])
-        # series: previous (A,B,C,D) then this section
-        n1, n2 = A.shape[0], a.shape[0]
-        An = np.zeros((n1 + n2, n1 + n2))
-        An[:n1, :n1], An[n1:, :n1], An[n1:, n1:] = A, b @ C, a
-        A = An
-        B = np.vstack([B, b @ D])
-        C = np.hstack([d @ C, c])
-        D = d @ D
-    return A, B, C, D
+        if k:
+            A[off, off:off + k] = -den[1:]
+            A[off + 1:off + k, off:off + k - 1] = np.eye(k - 1)
+            A[off, :off] = C[0, :off]
+            B[off, 0] = D
+        C[0, :off] *= num[0]
+        C[0, off:off + k] = num[1:] - num[0] * den[1:]
+        D *= num[0]
+        off += k
+    return A, B, C, np.array([[D]])
 
 
 # ----------------------------------------------------------------- loop model
@@ -286,15 +283,18 @@ class LoopModel:
 
     def __post_init__(self):
         """Evaluation data: per-case residues with the gains folded in, as columns ``[nc, n, k]``
-        (attitude and rate kept apart only when a filter sits on one path), and the filters."""
+        (attitude and rate kept apart only when a filter sits on one path; the ``1/x`` columns only
+        with a fractional delay), and the filters."""
         ap = self.autopilot
         self._filter_roots = [_filter_roots(ap.attitude_filter), _filter_roots(ap.rate_filter)]
         self._h_att = _FilterEval(ap.attitude_filter) if ap.attitude_filter is not None else None
         self._h_rat = _FilterEval(ap.rate_filter) if ap.rate_filter is not None else None
         self._split = self._h_att is not None or self._h_rat is not None
+        # the 1/x columns of a fractional delay only when some case has one (they are zero otherwise)
+        self._frac = self.digital and bool(np.any(self.frac_delay_s > 0))
         kp, kd = self.Kp[:, None], self.Kd[:, None]
         cols = []
-        for r in ((self.r0, self.r1) if self.digital else (self.r0,)):
+        for r in ((self.r0, self.r1) if self._frac else (self.r0,)):
             att, rat = kp * r[:, 0], kd * r[:, 1]
             cols += [att, rat] if self._split else [att + rat]
         self._res = np.stack(cols, axis=-1)                                  # [nc, n, k]
@@ -367,7 +367,7 @@ class LoopModel:
         """Eq. 7 from the modal sums ``g [..., k]`` (columns of ``_res``) at ``x``: the filters, the
         fractional-delay term ``1/x``, and the whole-frame (digital) or pure (analog) delay."""
         k = 2 if self._split else 1
-        if self.digital:
+        if self._frac:
             g = g[..., :k] + g[..., k:] / x[..., None]
         if self._split:
             L = (self._h_att(x.ravel()).reshape(x.shape) * g[..., 0] if self._h_att is not None else g[..., 0]) + \
@@ -477,7 +477,7 @@ class LoopModel:
         V, vinv = self.vecs, self.vinv
         Phi = ((V * self.poles[:, None, :]) @ vinv).real
         G0 = np.einsum("cij,cj->ci", V, self.g0).real
-        G1 = np.einsum("cij,cj->ci", V, self.g1).real
+        G1 = np.einsum("cij,cj->ci", V, self.g1).real if self._frac else np.zeros(G0.shape)   # g1 = 0
         for cc, (P, g0, g1, _) in self.dense.items():
             Phi[cc], G0[cc], G1[cc] = P, g0, g1
         return Phi, G0, G1
@@ -533,7 +533,7 @@ class LoopModel:
         and bending modes, identified from the plant eigenvectors."""
         pm = self.plant
         idx = mode_coordinates(_reduced_plant(pm, self.keep), self.lam, self.vecs)
-        lam = np.take_along_axis(self.lam, idx, axis=1)
+        lam = self.lam[np.arange(self.nc)[:, None], idx]
         wn = np.abs(lam)
         return (tuple(m[0] for m in pm.modes), tuple(m[1] for m in pm.modes), wn / (2 * np.pi),
                 -lam.real / np.maximum(wn, 1e-300))
@@ -543,7 +543,9 @@ class LoopModel:
         """Per case, the number ``P`` of unstable open-loop poles the loop sees (plant
         poles with Re > 0 that are controllable and observable, plus unstable filter
         poles) and the number of unstable plant poles it cannot see (hidden)."""
-        res = np.abs(self.r0).max(axis=1) + np.abs(self.r1).max(axis=1)     # [nc, n]
+        res = np.abs(self.r0).max(axis=1)                                   # [nc, n]
+        if self._frac:
+            res = res + np.abs(self.r1).max(axis=1)
         scale = res.max(axis=1, keepdims=True)
         seen = res > 1e-9 * scale
         unstable = self.lam.real > 1e-12 * np.maximum(np.abs(self.lam), 1.0)
@@ -661,11 +663,11 @@ def open_loop(ft: FlightTime, autopilot: PDAutopilot | None = None, params: dict
         raise ValidationError("open_loop: delays must be >= 0")
     if T > 0:
         d = np.floor(delay / T + 1e-9)
-        eps = np.clip(delay - d * T, 0.0, None)
+        eps = np.maximum(delay - d * T, 0.0)
         eps = np.where(eps < 1e-12 * T, 0.0, eps)
         h = T - eps
         g0 = _phi_integral(lam, h[:, None]) * bm
-        g1 = np.exp(lam * h[:, None]) * _phi_integral(lam, eps[:, None]) * bm
+        g1 = np.exp(lam * h[:, None]) * _phi_integral(lam, eps[:, None]) * bm if eps.any() else np.zeros_like(bm)
         poles = np.exp(lam * T)
     else:
         d, eps = np.zeros(nc), np.zeros(nc)

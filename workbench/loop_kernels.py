@@ -65,7 +65,8 @@ if numba is not None:
             if k > 2:
                 a2 += res[c, i, 2] * q
                 a3 += res[c, i, 3] * q
-        if digital:                     # columns: [att0, rat0, att1, rat1] or [sum0, sum1]
+        if digital:                     # columns [att0, rat0, att1, rat1] or [sum0, sum1]; without a
+                                        # fractional delay only the 0-columns (a2, a3 or a1 stay 0)
             if split:
                 g_att, g_rat = a0 + a2 / x, a1 + a3 / x
             else:

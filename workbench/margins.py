@@ -402,17 +402,18 @@ def _find_crossings(f, L, evaluate: Evaluator, *, L_dc=None, L_nyquist=None, nyq
     phr = np.where(pc, np.rint((phr + 180.0) / 360.0) * 360.0 - 180.0, phr)
     fields_ = [rows[keep], kind[keep], fr[keep], gdb[keep], phr[keep], np.sign(fb - fa)[keep],
                np.zeros(int(keep.sum()), int)]
-    for Le, where, col, fe in ((L_dc, 1, 0, 0.0), (L_nyquist, 2, -1, nyquist_hz)):
-        if Le is None:
-            continue
-        Le = np.asarray(Le, complex).reshape(nc)
+    ends = [(Le, where) for Le, where in ((L_dc, 1), (L_nyquist, 2)) if Le is not None]
+    if ends:                # both ends in one pass: 0 Hz rows first, then the Nyquist rows
+        Le = np.concatenate([np.asarray(e, complex).reshape(nc) for e, _ in ends])
         ge = 20 * np.log10(np.abs(Le) + 1e-300)
         r = np.flatnonzero(np.isfinite(Le) & (Le.real < 0) & (np.abs(Le.imag) <= 1e-9 * np.abs(Le))
                            & (ge > min_gain_db))
         if r.size:
-            extra_ = [r, np.ones(r.size, int), np.full(r.size, float(fe)), ge[r],
-                      np.rint((ph[r, col] + 180.0) / 360.0) * 360.0 - 180.0, np.sign(L.imag[r, col]),
-                      np.full(r.size, where)]
+            where = np.repeat([w for _, w in ends], nc)[r]
+            fe = np.repeat([0.0 if w == 1 else float(nyquist_hz) for _, w in ends], nc)[r]
+            rc, col = r % nc, np.where(where == 1, 0, nf - 1)
+            extra_ = [rc, np.ones(r.size, int), fe, ge[r], np.rint((ph[rc, col] + 180.0) / 360.0) * 360.0 - 180.0,
+                      np.sign(L.imag[rc, col]), where]
             fields_ = [np.concatenate([a, b]) for a, b in zip(fields_, extra_, strict=True)]
     order = np.lexsort((fields_[2], fields_[0]))
     return Crossings(*(a[order] for a in fields_)), f_peak, L_peak, L_extra
