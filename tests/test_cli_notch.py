@@ -101,3 +101,35 @@ def test_notch_bad_input_exit_2(data_file, tmp_path, capsys):
     rc = run_cli(["notch", str(data_file), "--envelopes", str(other), "-o", str(tmp_path / "o")])
     assert rc == 2
     assert not (tmp_path / "o").exists()
+
+
+def test_notch_variable_weights_reach_the_envelopes_step(tmp_path, capsys):
+    """``--variable-weights`` computes the envelopes exactly as ``workbench envelopes --variable-weights``."""
+    from test_envelopes import random_modal_sct
+
+    from workbench.envelopes import EnvelopeProblem, read_envelopes, variable_weight_envelopes, weighted_envelopes
+    from workbench.sct_hdf5 import read_sct
+
+    path = write_sct(random_modal_sct(seed=1, nf=80, nc=2), tmp_path / "five.h5")
+    gains = [0.0, 3.0, 1.0, 1.0, 1.0]
+    out = tmp_path / "vw"
+    rc = run_cli(["notch", str(path), "--variable-weights", ",".join(map(str, gains)), "--sections", "1",
+                  "--starts", "1", "--no-figures", "-o", str(out)])
+    assert rc in (0, 1), capsys.readouterr().out
+    with h5py.File(out / "envelopes" / "envelopes.h5") as h5:
+        assert h5.attrs["method"] == "variable-weights"
+        np.testing.assert_allclose(h5.attrs["weights"], gains)
+    written = read_envelopes(out / "envelopes" / "envelopes.h5")
+    problem = EnvelopeProblem.from_sct(read_sct(path), margin_db=8.0, crossover_hz=1.0)
+    direct = variable_weight_envelopes(problem, np.array(gains))
+    np.testing.assert_allclose(written.max_gain_db, direct.max_gain_db, atol=1e-9)
+    constant = weighted_envelopes(problem, np.ones(5))
+    assert np.max(np.abs(direct.max_gain_db - constant.max_gain_db)) > 0.1     # the flag changes the envelopes
+    summary = json.loads((out / "notch_summary.json").read_text())
+    np.testing.assert_allclose([p["bode_limit_deg"] for p in summary["paths"]], direct.phase_lag_deg, atol=1e-6)
+    # the default W is all ones; a wrong count or a non-number is bad input (exit 2)
+    assert run_cli(["notch", str(path), "--variable-weights", "1,2", "-o", str(tmp_path / "bad")]) == 2
+    assert run_cli(["notch", str(path), "--variable-weights", "1,x,1,1,1", "-o", str(tmp_path / "bad")]) == 2
+    assert not (tmp_path / "bad").exists()
+    with pytest.raises(SystemExit):                       # --weights and --variable-weights exclude each other
+        run_cli(["notch", str(path), "--weights", "1,1,1,1,1", "--variable-weights", "-o", str(tmp_path / "bad")])

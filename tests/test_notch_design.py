@@ -10,13 +10,18 @@ from workbench.errors import DesignError, ValidationError
 from workbench.filter_json import read_filter
 from workbench.filters import Filter, notch_section
 from workbench.notch_design import (
+    DB_PER_NEPER,
     NotchSpec,
     PathEnvelope,
     _lag_deg,
+    _PathProblem,
+    _restore,
     design_filters,
     design_path,
+    digital_floor_deg,
     path_envelopes,
     section_filter,
+    section_gain_db,
     section_terms,
 )
 
@@ -56,6 +61,10 @@ def test_section_gradients_match_finite_differences(digital):
             up, dn = section_terms(t2, digital, T80, f, False)[0], section_terms(t1, digital, T80, f, False)[0]
             num = (up[k] - dn[k]) / (2 * h)
             np.testing.assert_allclose(d[k, j], num, rtol=1e-5, atol=1e-6)
+    # the real-arithmetic gain kernel of the optimiser is the real part of the complex one
+    g_db, dg_db = section_gain_db(theta, digital, T80, f, derivatives=True)
+    np.testing.assert_allclose(g_db, DB_PER_NEPER * ln_f.real, rtol=1e-12, atol=1e-10)
+    np.testing.assert_allclose(dg_db, DB_PER_NEPER * d.real, rtol=1e-10, atol=1e-9)
     lag, g = _lag_deg(theta, np.asarray(digital), T80, 1.0)
     for k in range(3):
         for j in range(4):
@@ -178,3 +187,48 @@ def test_path_envelopes_from_an_envelope_set_and_bad_input():
         design_path(envs[0], 0)
     with pytest.raises(ValidationError, match="sample_rate_hz"):
         NotchSpec(sample_rate_hz=-1.0)
+
+
+def test_restoration_reaches_the_inside_of_the_limits_from_an_infeasible_start():
+    env = _envelope_from(KNOWN, GRID, 1.0)
+    spec = NotchSpec(sample_rate_hz=None)
+    prob = _PathProblem(env, spec, [False, False])
+    start = _theta([9.3, 15.5], [0.08, 0.05], [9.3, 15.5], [0.2, 0.1])   # too shallow and off-centre
+    prob.set_grid(prob.grid_with_sections(start))
+    assert prob.max_violation(start) > 1.0
+    theta, evals = _restore(prob, start, margin_db=0.02)
+    assert evals > 1
+    prob.set_grid(prob.grid_with_sections(theta))
+    assert prob.max_violation(theta) <= 0.0
+    # independent: the filter's true response on a dense grid, within the envelope up to grid interpolation
+    f = np.geomspace(0.1, 100.0, 20000)
+    assert np.all(section_filter(theta, [False, False], None).gain_db(f) <= env.gain_db_at(f) + 0.05)
+
+
+def test_every_section_domain_follows_the_analog_split():
+    # modes at 12, 27 and 36 Hz, fs = 80 Hz: below 30 Hz digital, at or above analog, whatever the start
+    known = Filter([notch_section(2 * np.pi * f, 0.02, 2 * np.pi * f, 0.1) for f in (12.0, 27.0, 36.0)])
+    env = _envelope_from(known, GRID, 1.0, name="r")
+    d = design_path(env, 3, NotchSpec(sample_rate_hz=80.0, analog_above_hz=30.0, n_starts=1))
+    assert d.feasible, d.message()
+    for p in d.parameters:
+        assert (p["domain"] == "s") == (max(p["wn_hz"], p["wd_hz"]) >= 30.0 - 1e-9), p
+    assert any(p["domain"] == "z" and 10.0 < p["wn_hz"] < 14.0 for p in d.parameters)   # the 12 Hz mode
+    assert any(p["domain"] == "s" for p in d.parameters)                              # the 36 Hz mode
+
+
+def test_digital_images_cost_lag_and_the_digital_floor_is_tight():
+    # a digital notch at 14 Hz (fs 80): Bode's integral of its whole (periodic) gain is its true lag
+    theta = _theta([14.0], [0.01], [14.0], [0.15])
+    flt = section_filter(theta, [True], T80)
+    lag = -math.degrees(np.angle(flt.response(np.array([1.0]))[0]))
+    f = np.geomspace(1e-3, 2e4, 400000)
+    assert phase_lag_deg(f, flt.gain_db(f), 1.0) == pytest.approx(lag, abs=2e-3)
+    # an envelope that IS that gain up to 40 Hz: the digital floor is that lag, above the analog Bode limit
+    grid = np.geomspace(0.1, 39.0, 4000)
+    g = np.minimum(flt.gain_db(grid), 0.0)
+    env = PathEnvelope("q", grid, g)
+    floor = digital_floor_deg(env, NotchSpec())
+    assert floor == pytest.approx(lag, rel=2e-3)
+    assert env.bode_limit_deg < floor - 0.05 * lag
+    assert digital_floor_deg(env, NotchSpec(sample_rate_hz=None)) == env.bode_limit_deg

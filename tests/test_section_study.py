@@ -15,9 +15,15 @@ GRID = np.geomspace(0.1, 100.0, 700)
 
 
 def test_choose_sections_rule():
-    lags = [10.0, 6.0, 5.0, 4.95, 4.9, 4.0]
-    assert choose_sections(lags, min_improvement_deg=0.1) == 3      # 5.0 -> 4.95 gains 0.05 < 0.1
+    lags = [10.0, 6.0, 5.0, 4.95, 4.9, 4.86]
+    assert choose_sections(lags, min_improvement_deg=0.1) == 3      # 5.0 -> 4.95 gains 0.05 < 0.1, later less
     assert choose_sections(lags, min_improvement_deg=1.5) == 2      # 6 -> 5 gains 1.0 < 1.5
+    # a plateau then a drop: 5.0 -> 4.95 -> 4.9 gains little, but 4.9 -> 4.0 gains 0.9; the rule does not stop
+    # at the plateau (from N = 3 to 6 the average gain is 0.33 deg per section)
+    lags = [10.0, 6.0, 5.0, 4.95, 4.9, 4.0]
+    assert choose_sections(lags, min_improvement_deg=0.1) == 6
+    assert choose_sections(lags, min_improvement_deg=0.4) == 3      # 1.0/3 per section < 0.4 from N = 3
+    assert choose_sections(lags, min_improvement_deg=1.5) == 2
     assert choose_sections(lags, min_improvement_deg=0.0) == 6      # never stops early
     assert choose_sections(lags, [False, False, True, True, True, True], 5.0) == 3   # first feasible pair
     assert choose_sections([3.0]) == 1

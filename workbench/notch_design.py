@@ -88,7 +88,8 @@ from .frequency_response import as_frequency_hz
 
 __all__ = [
     "NotchSpec", "PathEnvelope", "PathDesign", "NotchDesign", "path_envelopes",
-    "section_terms", "section_filter", "design_path", "design_filters", "U_MIN",
+    "digital_floor_deg", "section_terms", "section_gain_db", "section_filter", "design_path", "design_pool",
+    "design_filters", "U_MIN",
 ]
 
 DB_PER_NEPER = 20.0 / math.log(10.0)
@@ -97,6 +98,7 @@ _LN_ZD = (math.log(1e-3), math.log(4.0))
 _TRUST = np.array([0.2, 0.2, 0.7, 1.0])   # trust-region half-widths of [ln wn, ln wd, ln zd, u] at radius 1
 _PHASE1_LAG_WEIGHT = 1e-2  # dB of violation per degree of lag in phase 1
 _REFINE = 4               # verification grid: envelope intervals with a requirement split in 4
+_HOP_JITTERS = 4          # jitters screened per basin-hopping step
 _U_MAX = 14.0             # zn/zd >= e^-14: at most ~120 dB deep
 
 
@@ -119,7 +121,7 @@ class NotchSpec:
     clearance_db: float = 0.01
     passband_hz: float | None = None
     passband_ripple_db: float = 0.1
-    n_starts: int = 3
+    n_starts: int = 2
     seed: int = 0
     tolerance_db: float = 1e-3
     max_rounds: int = 40
@@ -232,6 +234,32 @@ def path_envelopes(envelopes, crossover_hz: float | None = None, outputs: Sequen
     return out
 
 
+def digital_floor_deg(envelope: PathEnvelope, spec: NotchSpec | None = None) -> float:
+    """Bode lag (deg) at the crossover of the envelope met exactly with DIGITAL attenuation below the split.
+
+    A digital section's gain on the real frequency axis repeats mirrored about
+    half the sample rate (``|F(e^{jwT})|`` is even and ``fs``-periodic) and, the
+    section being minimum phase in ``z``, its phase at the crossover is Bode's
+    integral of that whole periodic gain: the images cost lag.  So a filter that
+    meets the envelope with digital sections below ``analog_above_hz`` and analog
+    ones above has at least this lag when its gain equals the envelope there;
+    the analog :attr:`PathEnvelope.bode_limit_deg` ignores the images and is
+    lower.  A reference, not a strict bound (analog skirts from above the split
+    could carry some attenuation below it, at their own cost).  Equals the Bode
+    limit without a sample rate.
+    """
+    spec = spec or NotchSpec()
+    if spec.sample_rate_hz is None:
+        return float(envelope.bode_limit_deg)
+    fs = float(spec.sample_rate_hz)
+    split = min(spec.analog_above_hz, 0.95 * spec.nyquist_hz)
+    f = np.geomspace(min(envelope.frequency_hz[0], spec.crossover_hz / 10), 200.0 * fs, 200_001)
+    fold = np.abs(f - fs * np.round(f / fs))                       # image of f in [0, fs/2]
+    dig = np.where(fold < split, envelope.gain_db_at(np.maximum(fold, 1e-12)), 0.0)
+    ana = np.where(f >= split, envelope.gain_db_at(f), 0.0)
+    return float(bode_phase_lag_deg(f, np.minimum(dig + ana, 0.0), envelope.crossover_hz))
+
+
 # ============================================================ section math
 def _warp(w_rad_s, digital, sample_time_s):
     """Prototype frequency and ``d ln w' / d ln w``: Tustin warp for digital sections."""
@@ -245,6 +273,19 @@ def _warp(w_rad_s, digital, sample_time_s):
     return wp, jac
 
 
+def _section_parameters(theta, digital, sample_time_s, frequency_hz):
+    """Unpack ``theta [N, 4]`` (module docstring): ``th, digital, omega_rad_s, zn, zd``
+    and the (pre-warped) ``wn, wd`` with their warp Jacobians."""
+    th = np.atleast_2d(np.asarray(theta, float))
+    dig = np.asarray(digital, bool).reshape(-1)
+    w = 2.0 * np.pi * np.asarray(frequency_hz, float)
+    wn, wd, zd = np.exp(th[:, 0]), np.exp(th[:, 1]), np.exp(th[:, 2])
+    zn = zd * np.exp(-th[:, 3])
+    wn_p, jn = _warp(wn, dig, sample_time_s)
+    wd_p, jd = _warp(wd, dig, sample_time_s)
+    return th, dig, w, zn, zd, wn_p, jn, wd_p, jd
+
+
 def section_terms(theta, digital, sample_time_s, frequency_hz, derivatives: bool = True):
     """``ln F_k`` and its analytic gradient for sections ``theta [N, 4]`` at ``frequency_hz [m]``.
 
@@ -253,13 +294,7 @@ def section_terms(theta, digital, sample_time_s, frequency_hz, derivatives: bool
     their own frequencies).  Returns ``ln F [N, m]`` complex and, with
     ``derivatives``, ``d ln F / d theta [N, 4, m]`` (module docstring formulas).
     """
-    th = np.atleast_2d(np.asarray(theta, float))
-    dig = np.asarray(digital, bool).reshape(-1)
-    w = 2.0 * np.pi * np.asarray(frequency_hz, float)
-    wn, wd, zd = np.exp(th[:, 0]), np.exp(th[:, 1]), np.exp(th[:, 2])
-    zn = zd * np.exp(-th[:, 3])
-    wn_p, jn = _warp(wn, dig, sample_time_s)
-    wd_p, jd = _warp(wd, dig, sample_time_s)
+    th, dig, w, zn, zd, wn_p, jn, wd_p, jd = _section_parameters(theta, digital, sample_time_s, frequency_hz)
     if sample_time_s is None:
         x = np.broadcast_to(w, (th.shape[0], w.size))
     else:
@@ -280,6 +315,44 @@ def section_terms(theta, digital, sample_time_s, frequency_hz, derivatives: bool
     d[:, 2] = tn - td
     d[:, 3] = -tn
     return ln_f, d
+
+
+def section_gain_db(theta, digital, sample_time_s, frequency_hz, derivatives: bool = False):
+    """Section gains ``[N, m]`` dB and (``derivatives``) their gradient ``[N, 4, m]``, in real arithmetic.
+
+    The real part of :func:`section_terms` times ``20/ln 10``, without complex
+    logarithms: with ``N = a + j b`` (``a = 1 - rho^2``, ``b = 2 zn rho``) and
+    ``D = c + j e`` (``c = 1 - sig^2``, ``e = 2 zd sig``), ``ln|F| = ln|N| - ln|D|``
+    and ``d ln|N| / d ln wn = (2 rho^2 a - b^2)/|N|^2 * J``, ``d ln|N| / d ln zn =
+    b^2/|N|^2`` (the module docstring's formulas, real parts).  The hot path of
+    the designer: every constraint evaluation on the grid goes through it.
+    """
+    th, dig, w, zn, zd, wn_p, jn, wd_p, jd = _section_parameters(theta, digital, sample_time_s, frequency_hz)
+    if sample_time_s is None or not dig.any():
+        x = w[None, :]
+    elif dig.all():
+        x = ((2.0 / sample_time_s) * np.tan(0.5 * w * sample_time_s))[None, :]
+    else:
+        xd = (2.0 / sample_time_s) * np.tan(0.5 * w * sample_time_s)
+        x = np.where(dig[:, None], xd[None, :], w[None, :])
+    rho = x / wn_p[:, None]
+    sig = x / wd_p[:, None]
+    rho2, sig2 = rho * rho, sig * sig
+    a, c = 1.0 - rho2, 1.0 - sig2
+    b, e = (2.0 * zn)[:, None] * rho, (2.0 * zd)[:, None] * sig
+    b2, e2 = b * b, e * e
+    nn, dd = a * a + b2, c * c + e2
+    g = (0.5 * DB_PER_NEPER) * (np.log(nn) - np.log(dd))
+    if not derivatives:
+        return g, None
+    inn, idd = DB_PER_NEPER / nn, DB_PER_NEPER / dd
+    tn, td = b2 * inn, e2 * idd
+    d = np.empty((th.shape[0], 4, w.size))
+    d[:, 0] = (2.0 * rho2 * a * inn - tn) * jn[:, None]
+    d[:, 1] = -(2.0 * sig2 * c * idd - td) * jd[:, None]
+    d[:, 2] = tn - td
+    d[:, 3] = -tn
+    return g, d
 
 
 def section_filter(theta, digital, sample_time_s, name: str = "", metadata: dict | None = None) -> Filter:
@@ -338,6 +411,12 @@ class _PathProblem:
             k = np.round(base / fs - 0.5)
             base = base[np.abs(base - (k + 0.5) * fs) > 1e-9 * fs]
         self.base_grid = base
+        # design limit of the bounce-back condition, a clearance inside the seed's "below 10 dB"
+        self.section_limit_db = spec.max_section_gain_db - spec.clearance_db
+        g = env.max_gain_db
+        tip = np.zeros(f.size, bool)      # the envelope's dips: its local minima where it requires attenuation
+        tip[1:-1] = (g[1:-1] <= g[:-2]) & (g[1:-1] <= g[2:]) & req[1:-1]
+        self.tip_hz = f[tip]
         self.lo_hz = f[0] / 2.0
         self.hi_hz = 10.0 * top
         self.set_grid(base)
@@ -352,6 +431,7 @@ class _PathProblem:
         amp = spec.max_gain_db - 0.2 * spec.clearance_db
         self.upper_db = np.where(self.env_db < -1e-9, np.minimum(self.env_db - spec.clearance_db, amp), amp)
         self.zone = self.env_db < -1e-9
+        self.tips = np.isin(grid, self.tip_hz)
         self.passband = (grid <= spec.passband_edge_hz) & (self.env_db >= -spec.passband_ripple_db)
 
     def grid_with_sections(self, theta) -> np.ndarray:
@@ -368,14 +448,27 @@ class _PathProblem:
 
     # ------------------------------------------------------------------ bounds
     def bounds(self):
+        """Box of ``[ln wn, ln wd, ln zd, u]`` per section.
+
+        Sections live above the rigid-body passband (their tails must not buy lead
+        below the crossover).  With a sample rate, a digital section stays below
+        ``analog_above_hz`` (and 0.95 of Nyquist) and an analog one at or above it,
+        so every section's domain is the one its frequencies call for.
+        """
         spec = self.spec
-        # sections live above the rigid-body passband (their tails must not buy lead below the crossover)
         lo_w = math.log(2 * np.pi * max(self.lo_hz, spec.passband_edge_hz))
+        split_w = math.log(2 * np.pi * min(spec.analog_above_hz, 0.95 * spec.nyquist_hz)) \
+            if spec.sample_rate_hz is not None else None
+        hi_w = math.log(2 * np.pi * self.hi_hz)
         out = []
         for dig in self.digital:
-            hi_hz = 0.95 * spec.nyquist_hz if dig else self.hi_hz
-            hi_w = math.log(2 * np.pi * hi_hz)
-            out += [(lo_w, hi_w), (lo_w, hi_w), _LN_ZD, (U_MIN, _U_MAX)]
+            if split_w is None:
+                w = (lo_w, hi_w)
+            elif dig:
+                w = (lo_w, max(split_w - 1e-6, lo_w + 1e-3))
+            else:
+                w = (max(split_w, lo_w), hi_w)
+            out += [w, w, _LN_ZD, (U_MIN, _U_MAX)]
         return out
 
     def clip(self, theta):
@@ -386,8 +479,7 @@ class _PathProblem:
     def gains(self, theta, idx=None, derivatives=False):
         """Section gains ``[N, m]`` dB (and gradients ``[N, 4, m]``) on ``grid[idx]``."""
         f = self.grid if idx is None else self.grid[idx]
-        ln_f, d = section_terms(theta, self.digital, self.t, f, derivatives)
-        return DB_PER_NEPER * ln_f.real, (None if d is None else DB_PER_NEPER * d.real)
+        return section_gain_db(theta, self.digital, self.t, f, derivatives)
 
     def violations(self, theta) -> dict:
         """Worst violation of each condition on the whole current grid (dB; <= 0 when met)."""
@@ -442,7 +534,7 @@ class _ActiveSet:
         sec_db, _ = prob.gains(theta)
         casc = sec_db.sum(axis=0)
         excess = casc - prob.upper_db
-        env = _local_max(excess) & (excess > -band_db)
+        env = (_local_max(excess) & (excess > -band_db)) | prob.tips   # the dips always: no section leaves one
         sec_ex = sec_db - spec.max_section_gain_db
         sec = np.stack([_local_max(r) for r in sec_ex]) & (sec_ex > -2 * band_db)
         att = -spec.passband_ripple_db - casc
@@ -493,7 +585,7 @@ class _Constraints:
         jac.append(-d_db[:, :, act.j_env].transpose(2, 0, 1).reshape(-1, 4 * n))
         # 3. each section below max_section_gain_db
         k, j = act.j_sec
-        rows.append(prob.spec.max_section_gain_db - sec_db[k, j])
+        rows.append(prob.section_limit_db - sec_db[k, j])
         js = np.zeros((k.size, n, 4))
         js[np.arange(k.size), k] = -d_db[k, :, j]
         jac.append(js.reshape(-1, 4 * n))
@@ -509,7 +601,7 @@ class _Constraints:
             lin[np.arange(analog.size), analog, 1] = -2 * DB_PER_NEPER
             lin[-1, analog, 0] = 2 * DB_PER_NEPER
             lin[-1, analog, 1] = -2 * DB_PER_NEPER
-            rows.append(np.concatenate([prob.spec.max_section_gain_db - hf, [prob.spec.max_gain_db - hf.sum()]]))
+            rows.append(np.concatenate([prob.section_limit_db - hf, [prob.spec.max_gain_db - hf.sum()]]))
             jac.append(lin.reshape(-1, 4 * n))
         return np.concatenate(rows), np.concatenate(jac, axis=0)
 
@@ -567,7 +659,104 @@ def _slsqp(prob: _PathProblem, act: _ActiveSet, theta0, *, phase1: bool, radius:
     return prob.clip(z.reshape(n, 4)), int(res.nit)
 
 
-def _optimise(prob: _PathProblem, theta0, analytic: bool = True):
+def _restore(prob: _PathProblem, theta0, margin_db: float = 0.02, max_iter: int = 40, analytic: bool = True):
+    """Feasibility restoration: Levenberg-Marquardt on the hinged violations over the whole grid.
+
+    Minimises ``sum max(0, c_i + margin_db)^2`` (dB^2) over every condition at every
+    point of the current grid (cascade against its upper limit, each section
+    against the bounce-back limit, the passband floor, the analog asymptotes).
+    Each step solves the damped normal equations of the violated rows only
+    (Marquardt column scaling, steps projected on the bounds), so it costs a
+    ``4N x 4N`` solve, not a factorisation of the whole grid.  A zero residual is
+    a point strictly inside the design limits near ``theta0``; much cheaper than
+    a minimax phase 1 on an exchange set.  ``analytic=False`` (benchmark
+    baseline) builds the Jacobian by forward differences.
+    """
+    spec, n = prob.spec, prob.n
+    ip = np.flatnonzero(prob.passband)
+    analog = np.flatnonzero(~prob.digital)
+    box = np.array(prob.bounds()).reshape(n, 4, 2)
+    lo, hi = box[..., 0].ravel() + 1e-9, box[..., 1].ravel() - 1e-9
+
+    def values(z):
+        th = z.reshape(n, 4)
+        sec_db, _ = prob.gains(th)
+        casc = sec_db.sum(axis=0)
+        c = [casc - prob.upper_db, (sec_db - prob.section_limit_db).ravel(), -spec.passband_ripple_db - casc[ip]]
+        if analog.size:
+            hf = 2 * DB_PER_NEPER * (th[analog, 1] - th[analog, 0])
+            c.append(np.concatenate([hf - prob.section_limit_db, [hf.sum() - spec.max_gain_db]]))
+        return np.concatenate(c) + margin_db
+
+    def jacobian(z, rows):
+        """Rows ``rows`` of d c / d theta, analytic (or forward differences)."""
+        if not analytic:
+            c0 = values(z)[rows]
+            out = np.empty((rows.size, z.size))
+            for j in range(z.size):
+                zz = z.copy()
+                zz[j] += 1e-7
+                out[:, j] = (values(zz)[rows] - c0) / 1e-7
+            return out
+        th = z.reshape(n, 4)
+        m = prob.grid.size
+        _, d_db = prob.gains(th, derivatives=True)
+        jc = d_db.transpose(2, 0, 1).reshape(m, 4 * n)                 # d casc / d theta
+        out = np.zeros((rows.size, 4 * n))
+        r = rows
+        k = r < m
+        out[k] = jc[r[k]]
+        k2 = (r >= m) & (r < m + n * m)                                 # section rows (section, point)
+        sec, pt = np.divmod(r[k2] - m, m)
+        blk = np.zeros((sec.size, n, 4))
+        blk[np.arange(sec.size), sec] = d_db[sec, :, pt]
+        out[k2] = blk.reshape(-1, 4 * n)
+        k3 = (r >= m + n * m) & (r < m + n * m + ip.size)
+        out[k3] = -jc[ip[r[k3] - m - n * m]]
+        k4 = r >= m + n * m + ip.size                                   # analog asymptotes (linear)
+        if k4.any():
+            lin = np.zeros((analog.size + 1, n, 4))
+            lin[np.arange(analog.size), analog, 0] = -2 * DB_PER_NEPER
+            lin[np.arange(analog.size), analog, 1] = 2 * DB_PER_NEPER
+            lin[-1, analog, 0] = -2 * DB_PER_NEPER
+            lin[-1, analog, 1] = 2 * DB_PER_NEPER
+            out[k4] = lin.reshape(-1, 4 * n)[r[k4] - m - n * m - ip.size]
+        return out
+
+    z = np.clip(np.asarray(theta0, float).ravel(), lo, hi)
+    c = values(z)
+    phi = float(np.sum(np.maximum(c, 0.0) ** 2))
+    lam, evals = 1e-3, 1
+    for _ in range(max_iter):
+        if phi <= 0.0:
+            break
+        rows = np.flatnonzero(c > 0)
+        jm = jacobian(z, rows)
+        jtj = jm.T @ jm
+        g = jm.T @ c[rows]
+        dscale = np.maximum(np.diag(jtj), 1e-12)
+        improved = False
+        for _ in range(8):
+            try:
+                step = -np.linalg.solve(jtj + lam * np.diag(dscale), g)
+            except np.linalg.LinAlgError:
+                lam *= 10.0
+                continue
+            z_new = np.clip(z + step, lo, hi)
+            c_new = values(z_new)
+            evals += 1
+            phi_new = float(np.sum(np.maximum(c_new, 0.0) ** 2))
+            if phi_new < phi:
+                z, c, phi, improved = z_new, c_new, phi_new, True
+                lam = max(lam / 3.0, 1e-9)
+                break
+            lam *= 4.0
+        if not improved:
+            break
+    return prob.clip(z.reshape(n, 4)), evals
+
+
+def _optimise(prob: _PathProblem, theta0, analytic: bool = True, max_rounds: int | None = None):
     """Exchange method with a trust region: solve on the active set, verify on the dense grid, repeat.
 
     From an infeasible point, phase 1 (least largest violation) steps are taken
@@ -580,7 +769,14 @@ def _optimise(prob: _PathProblem, theta0, analytic: bool = True):
     theta = prob.clip(np.array(theta0, float))
     act, iters, radius = None, 0, 1.0
     best, best_lag, stalls, accepted = None, math.inf, 0, False
-    for _ in range(spec.max_rounds):
+    prob.set_grid(prob.grid_with_sections(theta))
+    if prob.max_violation(theta) > spec.tolerance_db:
+        cand, it = _restore(prob, theta, analytic=analytic)
+        iters += it
+        prob.set_grid(prob.grid_with_sections(cand))
+        if prob.max_violation(cand) < prob.max_violation(theta):
+            theta = cand
+    for _ in range(spec.max_rounds if max_rounds is None else max_rounds):
         prob.set_grid(prob.grid_with_sections(theta))
         act = _ActiveSet(prob, theta, act)
         viol = prob.max_violation(theta)
@@ -612,12 +808,29 @@ def _optimise(prob: _PathProblem, theta0, analytic: bool = True):
             if stalls >= 2:
                 break
         else:
-            act = _ActiveSet(prob, cand, act)      # the violated points join; retry from theta
-            radius, accepted = 0.5 * radius, False
+            act = _ActiveSet(prob, cand, act)      # the violated points join the set
+            # and the step is projected back on the feasible set (cheap), kept if it still gains
+            fixed, it = _restore(prob, cand, margin_db=0.002, analytic=analytic)
+            iters += it
+            prob.set_grid(prob.grid_with_sections(fixed))
+            if prob.max_violation(fixed) <= spec.tolerance_db:
+                fixed_lag = _lag_deg(fixed, prob.digital, prob.t, spec.crossover_hz)[0]
+                if fixed_lag < best_lag - 1e-4:
+                    theta, best, best_lag, stalls = fixed, fixed, fixed_lag, 0
+                    continue
+            radius, accepted = 0.5 * radius, False   # retry from theta in a smaller region
             if radius < 1e-3:
                 break
     theta = theta if best is None else best
     prob.set_grid(prob.grid_with_sections(theta))
+    # last: back inside the design limits on the verification grid where the active set missed a few
+    # thousandths of a dB (a cheap projection, no effect when already inside)
+    if prob.max_violation(theta) <= spec.tolerance_db:
+        inside, it = _restore(prob, theta, margin_db=0.0, analytic=analytic)
+        prob.set_grid(prob.grid_with_sections(inside))
+        if prob.max_violation(inside) <= prob.max_violation(theta) + 1e-9:
+            theta, iters = inside, iters + it
+        prob.set_grid(prob.grid_with_sections(theta))
     return theta, iters
 
 
@@ -669,6 +882,56 @@ def _cluster_start(env: PathEnvelope, n: int) -> np.ndarray:
     return np.array(rows)
 
 
+def _allocation_starts(env: PathEnvelope, n: int, count: int = 3) -> list[np.ndarray]:
+    """Sections allocated to the requirement regions by dynamic programming on a lag estimate.
+
+    The regions (contiguous runs of required attenuation) are cut into contiguous
+    groups, group ``g`` covered by ``k_g`` sections (``sum k_g = n``) that split its
+    log-frequency span evenly, each the symmetric notch :func:`_section_for` of its
+    sub-band at the deepest need there plus 1 dB.  The estimate of a group is the
+    lag of those notches at the crossover (analog, closed form); the ``count``
+    allocations with the least totals are found exactly over all cuts and counts
+    (``O(R^2 n^2)`` states for ``R`` regions).  The estimate is crude (the joint
+    optimisation reshapes every section), hence several.  Empty without requirement.
+    """
+    f, need = env.frequency_hz, -np.minimum(env.max_gain_db, 0.0)
+    regs = _regions(f, need)
+    if not regs:
+        return []
+    nr = len(regs)
+
+    def rows_for(a, b, k):
+        lo, hi = math.log(f[regs[a][0]]), math.log(max(f[regs[b][1]], f[regs[b][0]] * 1.02))
+        edges = np.exp(np.linspace(lo, hi, k + 1))
+        out = []
+        for j in range(k):
+            sel = (f >= edges[j] * (1 - 1e-12)) & (f <= edges[j + 1] * (1 + 1e-12))
+            depth = float(need[sel].max()) if sel.any() else 0.3
+            out.append(_section_for(edges[j], edges[j + 1], depth + 1.0))
+        return out
+
+    memo = {}
+
+    def cost(a, b, k):
+        if (a, b, k) not in memo:
+            rows = np.array(rows_for(a, b, k))
+            memo[a, b, k] = _lag_deg(rows, np.zeros(k, bool), None, env.crossover_hz)[0]
+        return memo[a, b, k]
+
+    best = {(0, 0): [(0.0, [])]}     # (regions covered, sections used) -> best (estimate, groups), few
+    for r in range(1, nr + 1):
+        for s_used in range(1, n + 1):
+            cands = []
+            for a in range(r):
+                for k in range(1, s_used + 1):
+                    for est, groups in best.get((a, s_used - k), []):
+                        cands.append((est + cost(a, r - 1, k), groups + [(a, r - 1, k)]))
+            if cands:
+                best[r, s_used] = sorted(cands, key=lambda c: c[0])[:count]
+    return [np.array([row for a, b, k in groups for row in rows_for(a, b, k)])
+            for _, groups in best.get((nr, n), [])]
+
+
 def _greedy_start(prob: _PathProblem, n: int, theta_prev=None) -> np.ndarray:
     """Greedy deficit placement: each new section at the deepest unmet requirement.
 
@@ -686,7 +949,7 @@ def _greedy_start(prob: _PathProblem, n: int, theta_prev=None) -> np.ndarray:
             th = np.array(rows)
             dig = _domains(th, prob.spec) if dig_all else np.zeros(len(rows), bool)
             t = prob.spec.sample_time_s if dig.any() else None
-            g = DB_PER_NEPER * section_terms(th, dig, t, f, derivatives=False)[0].real.sum(axis=0)
+            g = section_gain_db(th, dig, t, f)[0].sum(axis=0)
         else:
             g = np.zeros(f.size)
         deficit = np.where(e_db < -1e-9, g - (e_db - prob.spec.clearance_db), -np.inf)
@@ -816,52 +1079,128 @@ def _jitter(theta, rng, scale=0.15):
     return t
 
 
+def _split_starts(warm: PathDesign) -> list[np.ndarray]:
+    """``N`` starts from an ``N - 1`` design: each section in turn split into two narrower ones.
+
+    Section ``k`` (centre ``w``, damping ``zd``) becomes two sections at ``w e^{+-zd/2}``
+    with half its damping and its depth: together they cover about the same band
+    with steeper skirts, which is how one more section lowers the lag (the
+    near-identity insertion has no first-order benefit and leaves the joint
+    optimiser where it was).
+    """
+    out = []
+    for k in range(warm.n_sections):
+        row = warm.theta[k]
+        half = 0.5 * min(math.exp(row[2]), 0.5)
+        a, b = row.copy(), row.copy()
+        a[:2] -= half
+        b[:2] += half
+        a[2] = b[2] = row[2] - math.log(2.0)
+        out.append(np.vstack([np.delete(warm.theta, k, axis=0), a, b]))
+    return out
+
+
+def _insert_starts(prob: _PathProblem, warm: PathDesign, count: int = 3) -> list[np.ndarray]:
+    """Starts from an ``N - 1`` design: it plus one near-identity section at each of the
+    ``count`` places where its Bode-weighted over-attenuation is largest.
+
+    Over-attenuation ``X_env - |F|`` (dB) where the envelope requires attenuation,
+    weighted by ``1/f`` (the Bode kernel above the crossover); the places are the
+    largest local maxima of that score, at least 5 % apart in frequency.  The new
+    section is where a steeper fit would pay most; the joint step decides.
+    """
+    f = prob.base_grid
+    e_db = prob.env.gain_db_at(f)
+    g = section_gain_db(warm.theta, warm.digital, warm.sample_time_s, f)[0].sum(axis=0)
+    score = np.where(e_db < -1e-9, (e_db - g) / f, -np.inf)
+    peaks = np.flatnonzero(_local_max(score) & np.isfinite(score))
+    out, used = [], []
+    for i in peaks[np.argsort(-score[peaks])]:
+        if len(out) >= count:
+            break
+        if any(abs(math.log(f[i] / u)) < 0.05 for u in used):
+            continue
+        used.append(f[i])
+        w0 = math.log(2 * math.pi * f[i])
+        out.append(np.vstack([warm.theta, [w0, w0, math.log(0.05), 1e-2]]))
+    return out
+
+
 def design_path(envelope: PathEnvelope, n_sections: int, spec: NotchSpec | None = None, *,
-                warm: PathDesign | None = None, analytic: bool = True) -> PathDesign:
+                warm: PathDesign | Sequence[PathDesign] | None = None, analytic: bool = True) -> PathDesign:
     """Design one path's ``n_sections``-section notch filter (seed 001, III.B).
 
-    Starts: the envelope's cluster structure, the greedy deficit placement, the
-    ``warm`` design plus one near-identity section (if given, with ``n_sections
-    = warm.n_sections + 1``), then ``spec.n_starts - 1`` deterministic jitters
-    (seed ``spec.seed``) of the best so far.  Returns the feasible start with the
-    least true lag, else the one closest to feasible (``feasible`` False, see
-    :meth:`PathDesign.message`).  ``analytic=False`` uses finite differences
-    (benchmark baseline only).
+    Starts: the three best allocations of sections to the envelope's requirement
+    regions (:func:`_allocation_starts`), its cluster structure and the greedy
+    deficit placement; with ``warm`` (one or several ``N - 1`` designs, nested study) also each of
+    them plus one near-identity section at each of the three places of largest
+    Bode-weighted over-attenuation (:func:`_insert_starts`) and each with every
+    section split in two (:func:`_split_starts`).  Every start gets a short run
+    (``spec.max_rounds // 4`` exchange rounds, an infeasible start first goes
+    through :func:`_restore`); the best two and the best envelope-structure start
+    are run to convergence; then ``spec.n_starts - 1`` basin-hopping steps (deterministic
+    jitters of the best, seed ``spec.seed``, screened by short runs, the best
+    finished).  Returns the feasible result with the least true lag, else the
+    one closest to feasible (``feasible`` False, see :meth:`PathDesign.message`);
+    in the nested study never worse than the best ``warm`` design (see
+    :func:`_with_inactive_section`).  ``analytic=False`` uses finite
+    differences (benchmark baseline only).
     """
+    return design_pool(envelope, n_sections, spec, warm=warm, analytic=analytic)[0]
+
+
+def design_pool(envelope: PathEnvelope, n_sections: int, spec: NotchSpec | None = None, *,
+                 warm=None, analytic: bool = True) -> list[PathDesign]:
+    """:func:`design_path`'s finished results, best first, distinct in lag (the nested study keeps the
+    best few as the next ``N``'s warm starts: a beam, less dependent on one lucky or unlucky ``N``)."""
     spec = spec or NotchSpec()
     if not (isinstance(n_sections, (int, np.integer)) and n_sections >= 1):
         raise ValidationError(f"n_sections: must be an integer >= 1, got {n_sections!r}")
     n = int(n_sections)
+    warms = [] if warm is None else [warm] if isinstance(warm, PathDesign) else list(warm)
+    warms = [w for w in warms if w.n_sections == n - 1]
     rng = np.random.default_rng([spec.seed, n, sum(map(ord, envelope.name))])
     probe = _PathProblem(envelope, spec, np.ones(n, bool) if spec.sample_rate_hz else np.zeros(n, bool))
-    starts = [_cluster_start(envelope, n), _greedy_start(probe, n)]
-    if warm is not None and warm.n_sections == n - 1:
-        starts.insert(0, _greedy_start(probe, n, warm.theta))
-    best, best_key, iters, tried = None, None, 0, 0
+    starts = [s for w in warms for s in _insert_starts(probe, w) + _split_starts(w)]
+    cold_starts = _allocation_starts(envelope, n) + [_cluster_start(envelope, n), _greedy_start(probe, n)]
+    starts += cold_starts
+    iters, tried = 0, 0
+    short = max(2, spec.max_rounds // 4)
 
-    def run(theta0):
-        nonlocal best, best_key, iters, tried
-        dig = _domains(theta0, spec)
-        if warm is not None and warm.n_sections == n - 1 and np.array_equal(theta0[:-1], warm.theta):
-            dig[:-1] = warm.digital
-        prob = _PathProblem(envelope, spec, dig)
-        theta, it = _optimise(prob, theta0, analytic)
+    def key(res, prob):
+        return (0, res.phase_lag_deg) if res.feasible else (1, prob.max_violation(res.theta))
+
+    def run(theta0, rounds=None):
+        nonlocal iters, tried
+        prob = _PathProblem(envelope, spec, _domains(theta0, spec))
+        theta, it = _optimise(prob, theta0, analytic, rounds)
         iters += it
         tried += 1
         res = _finish(prob, theta, iters, tried)
-        key = (0, res.phase_lag_deg) if res.feasible else (1, prob.max_violation(theta))
-        if best_key is None or key < best_key:
-            best, best_key = res, key
+        return key(res, prob), res
 
-    for s in starts:
-        run(s)
-    for _ in range(max(spec.n_starts - 1, 0)):
-        run(_jitter(best.theta, rng))
-    best.iterations, best.starts = iters, tried
-    if warm is not None and warm.n_sections == n - 1 and warm.feasible and (
-            not best.feasible or best.phase_lag_deg > warm.phase_lag_deg):
-        best = _with_inactive_section(envelope, warm, spec, iters, tried)
-    return best
+    screened = [run(s, short) for s in starts]
+    order = sorted(range(len(starts)), key=lambda i: screened[i][0])
+    # to convergence: the best two, and the best cold start (the envelope's own structure) for diversity
+    cold = min(range(len(starts) - len(cold_starts), len(starts)), key=lambda i: screened[i][0])
+    finals = order[:2] + ([cold] if cold not in order[:2] else [])
+    done = [run(screened[i][1].theta) for i in finals]
+    best_key, best = min(done, key=lambda kr: kr[0])
+    for _ in range(max(spec.n_starts - 1, 0)):      # basin hopping: jitters screened, the best one finished
+        hops = sorted((run(_jitter(best.theta, rng), short) for _ in range(_HOP_JITTERS)), key=lambda kr: kr[0])
+        cand = run(hops[0][1].theta)
+        done.append(cand)
+        if cand[0] < best_key:
+            best_key, best = cand
+    out: list[PathDesign] = []
+    for _, res in sorted(done, key=lambda kr: kr[0]):
+        if not out or abs(res.phase_lag_deg - out[-1].phase_lag_deg) > 1e-3 or res.feasible != out[-1].feasible:
+            res.iterations, res.starts = iters, tried
+            out.append(res)
+    ref = min((w for w in warms if w.feasible), key=lambda w: w.phase_lag_deg, default=None)
+    if ref is not None and (not out[0].feasible or out[0].phase_lag_deg > ref.phase_lag_deg):
+        out.insert(0, _with_inactive_section(envelope, ref, spec, iters, tried))
+    return out
 
 
 def _with_inactive_section(envelope: PathEnvelope, warm: PathDesign, spec: NotchSpec, iters: int,

@@ -10,7 +10,8 @@ one more section does not improve the phase lag significantly".  Here:
   design plus one section, and is never worse than it (an inactive section is
   the fallback), so the lag is non-increasing in ``N``;
 * :func:`choose_sections` is the rule: the smallest feasible ``N`` at which one
-  more section improves the lag by less than ``min_improvement_deg``;
+  more section improves the lag by less than ``min_improvement_deg``, and so does
+  every further block of sections on average (robust to plateaus);
 * :func:`verify_margins` recomputes every sensor and actuator margin with the
   designed filters in the sensor paths (seed 001, Fig. 5), exact from complex
   data and with the n-loop magnitude bound (Eqs. 1-2), via :mod:`workbench.loops`.
@@ -22,14 +23,22 @@ import csv
 import io
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from ._files import atomic_write_text
 from .errors import ValidationError
 from .filters import Filter
 from .loops import DEFAULT_REQUIRED_MARGIN_DB, GainStabilizationResult, check_gain_stabilization
-from .notch_design import NotchDesign, NotchSpec, PathDesign, PathEnvelope, design_path, path_envelopes
+from .notch_design import (
+    NotchDesign,
+    NotchSpec,
+    PathDesign,
+    PathEnvelope,
+    design_pool,
+    digital_floor_deg,
+    path_envelopes,
+)
 from .sct_hdf5 import SCTData
 
 __all__ = ["SectionStudy", "section_study", "choose_sections", "MarginCheck", "verify_margins"]
@@ -37,11 +46,17 @@ __all__ = ["SectionStudy", "section_study", "choose_sections", "MarginCheck", "v
 
 def choose_sections(phase_lag_deg: Sequence[float], feasible: Sequence[bool] | None = None,
                     min_improvement_deg: float = 0.1) -> int:
-    """The seed's rule (III.C): the smallest feasible ``N`` where ``lag(N) - lag(N+1) < min_improvement_deg``.
+    """The seed's rule (III.C), made robust to plateaus: freeze ``N`` when more sections stop paying.
 
-    ``phase_lag_deg[k]`` is the lag with ``k + 1`` sections.  When every step still
-    improves by more, the largest ``N`` studied; when no ``N`` is feasible, the
-    largest ``N`` (the closest to feasible).
+    ``phase_lag_deg[k]`` is the lag with ``k + 1`` sections.  The choice is the
+    smallest feasible ``N`` such that, for every feasible ``M > N`` in the study,
+    ``lag(N) - lag(M) < min_improvement_deg * (M - N)``: one more section gains
+    less than ``min_improvement_deg``, and so does every further block of sections
+    on average.  For a lag curve with shrinking gains this is the seed's "one more
+    section does not improve the phase lag significantly" (``M = N + 1`` decides);
+    a plateau followed by a drop (the designer took two sections to use one more)
+    does not stop it early.  When no ``N`` qualifies, the largest ``N`` studied;
+    when none is feasible, the largest ``N`` (the closest to feasible).
     """
     lags = [float(v) for v in phase_lag_deg]
     if not lags:
@@ -51,7 +66,8 @@ def choose_sections(phase_lag_deg: Sequence[float], feasible: Sequence[bool] | N
                               f"got {min_improvement_deg}")
     ok = [True] * len(lags) if feasible is None else [bool(v) for v in feasible]
     for k in range(len(lags) - 1):
-        if ok[k] and ok[k + 1] and lags[k] - lags[k + 1] < min_improvement_deg:
+        later = [m for m in range(k + 1, len(lags)) if ok[m]]
+        if ok[k] and later and all(lags[k] - lags[m] < min_improvement_deg * (m - k) for m in later):
             return k + 1
     return len(lags)
 
@@ -63,6 +79,7 @@ class SectionStudy:
     designs: dict[str, list[PathDesign]]
     spec: NotchSpec
     min_improvement_deg: float = 0.1
+    digital_floor_deg: dict[str, float] = field(default_factory=dict)   # per path, see notch_design
 
     @property
     def max_sections(self) -> int:
@@ -94,7 +111,9 @@ class SectionStudy:
         for p, ds in self.designs.items():
             for d in ds:
                 out.append({"path": p, "n_sections": d.n_sections, "phase_lag_deg": d.phase_lag_deg,
-                            "bode_limit_deg": d.bode_limit_deg, "excess_lag_deg": d.excess_lag_deg,
+                            "bode_limit_deg": d.bode_limit_deg,
+                            "digital_floor_deg": self.digital_floor_deg.get(p, math.nan),
+                            "excess_lag_deg": d.excess_lag_deg,
                             "excess_percent": 100.0 * d.excess_lag_deg / d.bode_limit_deg if d.bode_limit_deg > 0
                             else math.nan, "feasible": d.feasible, "max_violation_db": d.max_violation_db,
                             "violation_frequency_hz": d.violation_frequency_hz,
@@ -115,7 +134,7 @@ class SectionStudy:
     def table(self) -> str:
         paths = list(self.designs)
         lines = [f"Phase lag (deg) at {self.spec.crossover_hz:g} Hz against the number of sections "
-                 f"(* chosen: next section gains < {self.min_improvement_deg:g} deg; ! envelope not met)",
+                 f"(* chosen: more sections gain < {self.min_improvement_deg:g} deg each; ! envelope not met)",
                  f"{'N':>3}" + "".join(f"{p:>11}" for p in paths)]
         chosen = self.chosen
         for n in range(1, self.max_sections + 1):
@@ -130,6 +149,9 @@ class SectionStudy:
                 cells.append(f"{d.phase_lag_deg:>9.3f}{mark}")
             lines.append(f"{n:>3}" + "".join(cells))
         lines.append("Bode" + "".join(f"{self.bode_limit_deg(p):>10.3f} " for p in paths)[1:])
+        if self.digital_floor_deg:
+            lines.append("dig." + "".join(f"{self.digital_floor_deg.get(p, math.nan):>10.3f} " for p in paths)[1:]
+                         + "  (digital floor: the envelope met exactly, digital images below the analog split)")
         return "\n".join(lines)
 
     def save(self, out_dir) -> list[Path]:
@@ -142,12 +164,14 @@ class SectionStudy:
 
 def section_study(envelopes, max_sections: int = 8, spec: NotchSpec | None = None, *,
                   outputs: Sequence[str] | None = None, min_improvement_deg: float = 0.1,
-                  progress=None) -> SectionStudy:
+                  progress=None, beam_width: int = 2) -> SectionStudy:
     """Design every path with ``N = 1 ... max_sections`` sections, nested (seed 001, Fig. 6).
 
     ``envelopes``: an envelope set (``workbench.envelopes.EnvelopeResult``-like) or a
-    list of :class:`PathEnvelope`.  ``progress(path, design)`` is called after each
-    design (e.g. to print).
+    list of :class:`PathEnvelope`.  The ``N`` designs start from the best
+    ``beam_width`` feasible ``N - 1`` designs (:func:`workbench.notch_design.design_pool`),
+    and the reported one is never worse than the best of them.  ``progress(path,
+    design)`` is called after each design (e.g. to print).
     """
     spec = spec or NotchSpec()
     if not (isinstance(max_sections, int) and max_sections >= 1):
@@ -157,13 +181,15 @@ def section_study(envelopes, max_sections: int = 8, spec: NotchSpec | None = Non
     designs: dict[str, list[PathDesign]] = {}
     for env in envs:
         ds: list[PathDesign] = []
+        beam: list[PathDesign] = []
         for n in range(1, max_sections + 1):
-            d = design_path(env, n, spec, warm=ds[-1] if ds else None)
-            ds.append(d)
+            pool = design_pool(env, n, spec, warm=beam)
+            ds.append(pool[0])
+            beam = [d for d in pool if d.feasible][:beam_width] or pool[:1]
             if progress is not None:
-                progress(env.name, d)
+                progress(env.name, pool[0])
         designs[env.name] = ds
-    return SectionStudy(designs, spec, float(min_improvement_deg))
+    return SectionStudy(designs, spec, float(min_improvement_deg), {e.name: digital_floor_deg(e, spec) for e in envs})
 
 
 @dataclass

@@ -1,9 +1,10 @@
 """``workbench notch``: section-level notch filters for every sensor path (seed 001, III.B-C).
 
 ``workbench notch DATA.h5 [--envelopes ENV.h5] [--sections N|auto] [--sample-rate-hz 80]
-[--analog-above-hz 30] [--weights 1,1,1,1,1] -o OUT`` designs each path's cascade
-of notch sections against its attenuation envelope (read from ``ENV.h5``, or
-computed from DATA.h5 with the weights), runs the number-of-sections study,
+[--analog-above-hz 30] [--weights 1,1,1,1,1 | --variable-weights [W1,...]] -o OUT`` designs
+each path's cascade of notch sections against its attenuation envelope (read from
+``ENV.h5``, or computed from DATA.h5 with constant weights or the seed's variable
+weights, exactly as ``workbench envelopes`` does), runs the number-of-sections study,
 recomputes every margin with the designed filters and writes into ``OUT``
 (atomically, as a whole):
 
@@ -54,12 +55,17 @@ def add_parser(sub) -> None:
                    help="flight computer sample rate for digital sections (default 80); 0 = analog only")
     p.add_argument("--analog-above-hz", type=float, default=30.0, metavar="HZ",
                    help="sections placed at or above this frequency are analog (default 30)")
-    p.add_argument("--weights", nargs="+", metavar="W",
-                   help="envelope weights per sensor path, e.g. 1,1,1,1,1 (default all ones)")
+    how = p.add_mutually_exclusive_group()
+    how.add_argument("--weights", nargs="+", metavar="W",
+                     help="constant envelope weights per sensor path, e.g. 1,1,1,1,1 (default all ones)")
+    how.add_argument("--variable-weights", nargs="?", const="", default=None, metavar="W1,W2,...",
+                     help="envelopes with the seed 001 III.A.2 variable weights exp(W * partial lag), as "
+                          "'workbench envelopes --variable-weights'; W defaults to all 1")
     p.add_argument("--required-db", type=float, default=DEFAULT_REQUIRED_MARGIN_DB, metavar="DB",
                    help="required gain margin, dB (default 8, MIL-F-9490D)")
     p.add_argument("--crossover-hz", type=float, default=1.0, metavar="HZ", help="rigid-body crossover (default 1)")
-    p.add_argument("--starts", type=int, default=3, metavar="K", help="starts per design (default 3)")
+    p.add_argument("--starts", type=int, default=2, metavar="K",
+                   help="1 + basin-hopping steps per design (NotchSpec.n_starts, default 2)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.set_defaults(func=run)
 
@@ -78,6 +84,21 @@ def _weights(items, outputs, where):
     return w
 
 
+def _variable_gains(text, outputs, where):
+    """``--variable-weights`` gains ``W`` (one finite number per sensor; empty: all 1), as in
+    ``workbench envelopes``."""
+    if not text:
+        return np.ones(len(outputs))
+    try:
+        w = np.array([float(x) for x in text.split(",") if x.strip()])
+    except ValueError:
+        raise InputFileError("--variable-weights", "", f"must be comma-separated numbers, got {text!r}") from None
+    if w.size != len(outputs) or not np.all(np.isfinite(w)):
+        raise InputFileError("--variable-weights", "", f"needs {len(outputs)} finite numbers (one per output of "
+                             f"{where}: {', '.join(outputs)}); got {text!r}")
+    return w
+
+
 def _envelopes(args, data):
     """The envelope set: read, or computed (seed 001 Step 1) with the weights."""
     if args.envelopes is not None:
@@ -87,16 +108,22 @@ def _envelopes(args, data):
         missing = [o for o in data.outputs if o not in env.outputs]
         if missing:
             raise InputFileError(args.envelopes, "/outputs", f"has no envelope for sensor(s) {missing} of {args.data}")
-        if args.weights:
-            print("note: --weights ignored, the envelopes are read from --envelopes", file=sys.stderr)
+        if args.weights or args.variable_weights is not None:
+            print("note: --weights/--variable-weights ignored, the envelopes are read from --envelopes",
+                  file=sys.stderr)
         return env, False
-    from ..envelopes import EnvelopeProblem, weighted_envelopes
+    from ..envelopes import EnvelopeProblem, variable_weight_envelopes, weighted_envelopes
 
     if data.controller is None:
         raise InputFileError(args.data, "/controller", "missing; the envelopes and the margins need the control law")
-    w = _weights(args.weights, data.outputs, args.data)
+    if args.variable_weights is not None:
+        gains = _variable_gains(args.variable_weights, data.outputs, args.data)
+    else:
+        w = _weights(args.weights, data.outputs, args.data)
     problem = EnvelopeProblem.from_sct(data, margin_db=args.required_db, crossover_hz=args.crossover_hz,
                                        path=args.data)
+    if args.variable_weights is not None:
+        return variable_weight_envelopes(problem, gains), True
     return weighted_envelopes(problem, w), True
 
 
