@@ -7,7 +7,7 @@ import warnings
 import control
 import numpy as np
 import scipy.signal as ss
-from _timing import median_time, report
+from _timing import interleaved_times, report
 
 from workbench import Filter, FrequencyResponse
 
@@ -30,7 +30,7 @@ def feedback_case():
     a = ours().data
     b = np.moveaxis(np.asarray(peer().frdata), -1, 0)
     err = np.max(np.abs(a - b)) / np.max(np.abs(b))
-    t_ours, t_peer = median_time(ours), median_time(peer, repeat=3)
+    t_ours, t_peer = interleaved_times(ours, peer)
     report("5x3 plant with 3x5 controller, feedback at 10,000 frequencies", t_ours, t_peer,
            "control.feedback(FRD)", "target >= 10x")
     print(f"  max relative difference {err:.1e} (must be <= 1e-10)")
@@ -54,7 +54,7 @@ def filter_case():
         return ss.freqz_sos(sos, worN=f, fs=50.0)[1]
 
     err = np.max(np.abs(ours() - peer()) / np.abs(peer()))
-    report(f"{len(filt)}-section digital filter at 10,000 frequencies", median_time(ours), median_time(peer),
+    report(f"{len(filt)}-section digital filter at 10,000 frequencies", *interleaved_times(ours, peer, 9, 10, 10),
            "scipy.signal.freqz_sos", "target >= 1x")
     print(f"  max relative difference {err:.1e} (must be <= 1e-10)")
     return err
