@@ -10,26 +10,22 @@ algorithm bracket by bracket in compiled code, evaluating the loop itself
 fractional-delay terms, the attitude/rate filters by Horner, the whole-frame or
 pure delay -- :meth:`LoopModel.evaluate`).  Each bracket sees the same iterates as
 in the lockstep reference, so the results agree to rounding; the tests compare
-the two.  It is used only when numba is installed and no case needs the dense
-(matrix-exponential) fallback.
+the two.  It is used whenever no case needs the dense (matrix-exponential)
+fallback.
 """
 
 from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 __all__ = ["available", "refine_modal", "evaluate_modal"]
 
-try:                                    # numba is optional: without it the numpy reference runs
-    import numba
-except ImportError:                     # pragma: no cover - exercised only without numba
-    numba = None
-
 
 def available() -> bool:
-    """True when the compiled kernel can run (numba is installed)."""
+    """True when the compiled kernel is to be used (tests set ``numba = None`` to force the numpy path)."""
     return numba is not None
 
 
