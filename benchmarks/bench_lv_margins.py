@@ -6,7 +6,7 @@ frame, so the plain python-control path can model it exactly with ``z^-d``.
 
 * workbench path: :func:`workbench.dispersions.vehicle_margins` (nominal) and
   :func:`workbench.dispersions.run_dispersion` (all cases at once: batched model, modal
-  evaluation, every crossing refined on the model -- compiled when numba is installed --,
+  evaluation, every crossing refined on the model -- compiled (numba) --,
   classification, sampled-data closed-loop eigenvalues and the Nyquist cross-check).  Every
   call starts from the vehicle description: nothing is cached between calls;
 * plain python-control path, per case: ``build_state_space`` -> ``sample_system(zoh)`` ->

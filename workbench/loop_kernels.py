@@ -29,167 +29,166 @@ def available() -> bool:
     return numba is not None
 
 
-if numba is not None:
-    _jit = numba.njit(cache=True, error_model="numpy")
+_jit = numba.njit(cache=True, error_model="numpy")
 
-    @_jit
-    def _horner(c, x):
-        v = c[0] + 0j
-        for i in range(1, c.size):
-            v = v * x + c[i]
-        return v
+@_jit
+def _horner(c, x):
+    v = c[0] + 0j
+    for i in range(1, c.size):
+        v = v * x + c[i]
+    return v
 
-    @_jit
-    def _filter(b, a, x):
-        h = 1.0 + 0j
-        for s in range(b.shape[0]):
-            h *= _horner(b[s], x) / _horner(a[s], x)
-        return h
+@_jit
+def _filter(b, a, x):
+    h = 1.0 + 0j
+    for s in range(b.shape[0]):
+        h *= _horner(b[s], x) / _horner(a[s], x)
+    return h
 
-    @_jit
-    def _loop(c, f, poles, res, digital, T, split, frames, delay, ba, aa, br, ar):
-        """Eq. 7 at one (case, frequency): the modal sums, filters and delay."""
-        w = 2.0 * math.pi * f
-        x = complex(math.cos(w * T), math.sin(w * T)) if digital else complex(0.0, w)
-        k = res.shape[2]
-        a0 = a1 = a2 = a3 = 0j
-        for i in range(poles.shape[1]):
-            q = 1.0 / (x - poles[c, i])
-            a0 += res[c, i, 0] * q
-            if k > 1:
-                a1 += res[c, i, 1] * q
-            if k > 2:
-                a2 += res[c, i, 2] * q
-                a3 += res[c, i, 3] * q
-        if digital:                     # columns [att0, rat0, att1, rat1] or [sum0, sum1]; without a
-                                        # fractional delay only the 0-columns (a2, a3 or a1 stay 0)
-            if split:
-                g_att, g_rat = a0 + a2 / x, a1 + a3 / x
-            else:
-                g_att, g_rat = a0 + a1 / x, 0j
-        else:
-            g_att, g_rat = a0, (a1 if split else 0j)
+@_jit
+def _loop(c, f, poles, res, digital, T, split, frames, delay, ba, aa, br, ar):
+    """Eq. 7 at one (case, frequency): the modal sums, filters and delay."""
+    w = 2.0 * math.pi * f
+    x = complex(math.cos(w * T), math.sin(w * T)) if digital else complex(0.0, w)
+    k = res.shape[2]
+    a0 = a1 = a2 = a3 = 0j
+    for i in range(poles.shape[1]):
+        q = 1.0 / (x - poles[c, i])
+        a0 += res[c, i, 0] * q
+        if k > 1:
+            a1 += res[c, i, 1] * q
+        if k > 2:
+            a2 += res[c, i, 2] * q
+            a3 += res[c, i, 3] * q
+    if digital:                     # columns [att0, rat0, att1, rat1] or [sum0, sum1]; without a
+                                    # fractional delay only the 0-columns (a2, a3 or a1 stay 0)
         if split:
-            if ba.shape[0]:
-                g_att *= _filter(ba, aa, x)
-            if br.shape[0]:
-                g_rat *= _filter(br, ar, x)
-            L = g_att + g_rat
+            g_att, g_rat = a0 + a2 / x, a1 + a3 / x
         else:
-            L = g_att
-        if digital:
-            ph = -w * T * frames[c]
-            return L * complex(math.cos(ph), math.sin(ph))
-        return L * np.exp(-x * delay[c])
+            g_att, g_rat = a0 + a1 / x, 0j
+    else:
+        g_att, g_rat = a0, (a1 if split else 0j)
+    if split:
+        if ba.shape[0]:
+            g_att *= _filter(ba, aa, x)
+        if br.shape[0]:
+            g_rat *= _filter(br, ar, x)
+        L = g_att + g_rat
+    else:
+        L = g_att
+    if digital:
+        ph = -w * T * frames[c]
+        return L * complex(math.cos(ph), math.sin(ph))
+    return L * np.exp(-x * delay[c])
 
-    @_jit
-    def _root_value(kind, v):
-        a = abs(v)
-        if kind == 0:
-            return math.log(a + 1e-300)
-        return v.imag / max(a, 1e-300)
+@_jit
+def _root_value(kind, v):
+    a = abs(v)
+    if kind == 0:
+        return math.log(a + 1e-300)
+    return v.imag / max(a, 1e-300)
 
-    @_jit
-    def _sign(x):
-        return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
+@_jit
+def _sign(x):
+    return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
 
-    @_jit
-    def _kernel(poles, res, digital, T, split, frames, delay, ba, aa, br, ar,
-                root_case, root_kind, lo_r, hi_r, L_a, L_b, peak_case, lo_p, hi_p, t0_p, extra_case, extra_hz,
-                tol, iters, fd_step, stencil):
-        nr, npk = root_case.size, peak_case.size
-        t_root = np.empty(nr)
-        L_root = np.zeros(nr, np.complex128)
-        g_a = np.empty(nr)
-        g_b = np.empty(nr)
-        for m in range(nr):             # ---- crossings: safeguarded Newton on t = ln f
-            c, kd = root_case[m], root_kind[m]
-            lo, hi = lo_r[m], hi_r[m]
-            ga, gb = _root_value(kd, L_a[m]), _root_value(kd, L_b[m])
-            g_a[m], g_b[m] = ga, gb
-            x = hi - gb * (hi - lo) / (gb - ga)
-            if not (x > lo and x < hi):
-                x = 0.5 * (lo + hi)
-            t_root[m] = x
-            if ga == 0:
-                t_root[m], L_root[m] = lo, L_a[m]
-                continue
-            if gb == 0:
-                t_root[m], L_root[m] = hi, L_b[m]
-                continue
-            s_lo = _sign(ga)
-            for _ in range(iters):
-                sc = max(1.0, abs(x))
-                h = max(min(fd_step * sc, 0.01 * (hi - lo)), 1e-13 * sc)
-                vx = _loop(c, math.exp(x), poles, res, digital, T, split, frames, delay, ba, aa, br, ar)
-                vh = _loop(c, math.exp(x + h), poles, res, digital, T, split, frames, delay, ba, aa, br, ar)
-                gx, gh = _root_value(kd, vx), _root_value(kd, vh)
-                t_root[m], L_root[m] = x, vx
-                if _sign(gx) == s_lo:
-                    lo = x
-                else:
-                    hi = x
-                step = -gx * h / (gh - gx)
-                xn = x + step
-                done = gx == 0 or abs(step) <= tol * sc or hi - lo <= tol * sc
-                x = xn if (xn > lo and xn < hi) else 0.5 * (lo + hi)
-                if done:
-                    break
-        t_peak = np.empty(npk)
-        L_peak = np.zeros(npk, np.complex128)
-        for m in range(npk):            # ---- mode peaks: safeguarded Newton on a stencil of ln|L|
-            c = peak_case[m]
-            lo, hi = lo_p[m], hi_p[m]
-            if not hi > lo:
-                t_peak[m] = lo
-                L_peak[m] = _loop(c, math.exp(lo), poles, res, digital, T, split, frames, delay, ba, aa, br, ar)
-                continue
-            h = stencil * (hi - lo)
-            x = min(max(t0_p[m], lo), hi)
-            t_peak[m] = x
-            best = -np.inf
-            for _ in range(iters):
-                vm = _loop(c, math.exp(x - h), poles, res, digital, T, split, frames, delay, ba, aa, br, ar)
-                v0 = _loop(c, math.exp(x), poles, res, digital, T, split, frames, delay, ba, aa, br, ar)
-                vp = _loop(c, math.exp(x + h), poles, res, digital, T, split, frames, delay, ba, aa, br, ar)
-                gm, g0, gp = math.log(abs(vm) + 1e-300), math.log(abs(v0) + 1e-300), math.log(abs(vp) + 1e-300)
-                if g0 > best:
-                    best, t_peak[m], L_peak[m] = g0, x, v0
-                d1 = (gp - gm) / (2 * h)
-                d2 = (gp - 2 * g0 + gm) / (h * h)
-                if d1 > 0:
-                    lo = x
-                else:
-                    hi = x
-                step = -d1 / d2
-                xn = x + step
-                newton = d2 < 0
-                past_hi = newton and xn >= hi
-                past_lo = newton and xn <= lo
-                pull = min(h, 0.25 * (hi - lo))
-                if past_hi:
-                    xn = hi - pull
-                elif past_lo:
-                    xn = lo + pull
-                if not newton:
-                    xn = 0.5 * (lo + hi)
-                done = (newton and abs(step) <= max(tol * max(1.0, abs(x)), 1e-6 * h)) or \
-                    (past_hi and hi - x <= 1.001 * h) or (past_lo and x - lo <= 1.001 * h) or d1 == 0 or xn == x
-                x = xn
-                if done:
-                    break
-        L_extra = np.empty(extra_case.size, np.complex128)
-        for m in range(extra_case.size):
-            L_extra[m] = _loop(extra_case[m], extra_hz[m], poles, res, digital, T, split, frames, delay,
-                               ba, aa, br, ar)
-        return t_root, L_root, g_a, g_b, t_peak, L_peak, L_extra
+@_jit
+def _kernel(poles, res, digital, T, split, frames, delay, ba, aa, br, ar,
+            root_case, root_kind, lo_r, hi_r, L_a, L_b, peak_case, lo_p, hi_p, t0_p, extra_case, extra_hz,
+            tol, iters, fd_step, stencil):
+    nr, npk = root_case.size, peak_case.size
+    t_root = np.empty(nr)
+    L_root = np.zeros(nr, np.complex128)
+    g_a = np.empty(nr)
+    g_b = np.empty(nr)
+    for m in range(nr):             # ---- crossings: safeguarded Newton on t = ln f
+        c, kd = root_case[m], root_kind[m]
+        lo, hi = lo_r[m], hi_r[m]
+        ga, gb = _root_value(kd, L_a[m]), _root_value(kd, L_b[m])
+        g_a[m], g_b[m] = ga, gb
+        x = hi - gb * (hi - lo) / (gb - ga)
+        if not (x > lo and x < hi):
+            x = 0.5 * (lo + hi)
+        t_root[m] = x
+        if ga == 0:
+            t_root[m], L_root[m] = lo, L_a[m]
+            continue
+        if gb == 0:
+            t_root[m], L_root[m] = hi, L_b[m]
+            continue
+        s_lo = _sign(ga)
+        for _ in range(iters):
+            sc = max(1.0, abs(x))
+            h = max(min(fd_step * sc, 0.01 * (hi - lo)), 1e-13 * sc)
+            vx = _loop(c, math.exp(x), poles, res, digital, T, split, frames, delay, ba, aa, br, ar)
+            vh = _loop(c, math.exp(x + h), poles, res, digital, T, split, frames, delay, ba, aa, br, ar)
+            gx, gh = _root_value(kd, vx), _root_value(kd, vh)
+            t_root[m], L_root[m] = x, vx
+            if _sign(gx) == s_lo:
+                lo = x
+            else:
+                hi = x
+            step = -gx * h / (gh - gx)
+            xn = x + step
+            done = gx == 0 or abs(step) <= tol * sc or hi - lo <= tol * sc
+            x = xn if (xn > lo and xn < hi) else 0.5 * (lo + hi)
+            if done:
+                break
+    t_peak = np.empty(npk)
+    L_peak = np.zeros(npk, np.complex128)
+    for m in range(npk):            # ---- mode peaks: safeguarded Newton on a stencil of ln|L|
+        c = peak_case[m]
+        lo, hi = lo_p[m], hi_p[m]
+        if not hi > lo:
+            t_peak[m] = lo
+            L_peak[m] = _loop(c, math.exp(lo), poles, res, digital, T, split, frames, delay, ba, aa, br, ar)
+            continue
+        h = stencil * (hi - lo)
+        x = min(max(t0_p[m], lo), hi)
+        t_peak[m] = x
+        best = -np.inf
+        for _ in range(iters):
+            vm = _loop(c, math.exp(x - h), poles, res, digital, T, split, frames, delay, ba, aa, br, ar)
+            v0 = _loop(c, math.exp(x), poles, res, digital, T, split, frames, delay, ba, aa, br, ar)
+            vp = _loop(c, math.exp(x + h), poles, res, digital, T, split, frames, delay, ba, aa, br, ar)
+            gm, g0, gp = math.log(abs(vm) + 1e-300), math.log(abs(v0) + 1e-300), math.log(abs(vp) + 1e-300)
+            if g0 > best:
+                best, t_peak[m], L_peak[m] = g0, x, v0
+            d1 = (gp - gm) / (2 * h)
+            d2 = (gp - 2 * g0 + gm) / (h * h)
+            if d1 > 0:
+                lo = x
+            else:
+                hi = x
+            step = -d1 / d2
+            xn = x + step
+            newton = d2 < 0
+            past_hi = newton and xn >= hi
+            past_lo = newton and xn <= lo
+            pull = min(h, 0.25 * (hi - lo))
+            if past_hi:
+                xn = hi - pull
+            elif past_lo:
+                xn = lo + pull
+            if not newton:
+                xn = 0.5 * (lo + hi)
+            done = (newton and abs(step) <= max(tol * max(1.0, abs(x)), 1e-6 * h)) or \
+                (past_hi and hi - x <= 1.001 * h) or (past_lo and x - lo <= 1.001 * h) or d1 == 0 or xn == x
+            x = xn
+            if done:
+                break
+    L_extra = np.empty(extra_case.size, np.complex128)
+    for m in range(extra_case.size):
+        L_extra[m] = _loop(extra_case[m], extra_hz[m], poles, res, digital, T, split, frames, delay,
+                           ba, aa, br, ar)
+    return t_root, L_root, g_a, g_b, t_peak, L_peak, L_extra
 
-    @_jit
-    def _evaluate(poles, res, digital, T, split, frames, delay, ba, aa, br, ar, case, f):
-        out = np.empty(f.size, np.complex128)
-        for m in range(f.size):
-            out[m] = _loop(case[m], f[m], poles, res, digital, T, split, frames, delay, ba, aa, br, ar)
-        return out
+@_jit
+def _evaluate(poles, res, digital, T, split, frames, delay, ba, aa, br, ar, case, f):
+    out = np.empty(f.size, np.complex128)
+    for m in range(f.size):
+        out[m] = _loop(case[m], f[m], poles, res, digital, T, split, frames, delay, ba, aa, br, ar)
+    return out
 
 
 def _filter_arrays(filt):
