@@ -86,7 +86,11 @@ def _closed_loop_pivoted(G, K, s, f, out):
 
 @numba.njit(cache=True, fastmath=_FAST, boundscheck=False)
 def _closed_loop_kernel(G, K, s, u, out):
-    """``out = G (I - s K G)^-1``; returns the number of singular frequencies."""
+    """``out = G (I - s K G)^-1``; returns the number of singular frequencies.
+
+    Every inner loop runs over the frequencies of a block (contiguous, so the
+    compiler vectorizes it); the loops over matrix indices are outside.
+    """
     nf, m, n = G.shape
     B = _BLOCK
     gr = np.empty((m, n, B))
@@ -103,11 +107,6 @@ def _closed_loop_kernel(G, K, s, u, out):
     singular = 0
     for f0 in range(0, nf, B):
         nb = min(B, nf - f0)
-        if nb < B:  # pad the last block (A = I there): every loop below has the constant length B
-            gr[:] = 0.0
-            gi[:] = 0.0
-            kr[:] = 0.0
-            ki[:] = 0.0
         for b in range(nb):
             for j in range(m):
                 for c in range(n):
@@ -117,83 +116,80 @@ def _closed_loop_kernel(G, K, s, u, out):
             for r in range(n):
                 for j in range(m):
                     v = K[f0 + b, r, j]
-                    kr[r, j, b] = -s * v.real
-                    ki[r, j, b] = -s * v.imag
-        # A = I + (-s K) G; scalar accumulators with the frequency loop outside the
-        # short sums vectorize far better than accumulating in the arrays.
+                    kr[r, j, b] = v.real
+                    ki[r, j, b] = v.imag
+        # A = I - s K G
         for r in range(n):
             for c in range(n):
                 d = 1.0 if r == c else 0.0
-                for b in range(B):
-                    sr = d
-                    si = 0.0
-                    for j in range(m):
-                        sr += kr[r, j, b] * gr[j, c, b] - ki[r, j, b] * gi[j, c, b]
-                        si += kr[r, j, b] * gi[j, c, b] + ki[r, j, b] * gr[j, c, b]
-                    ar[r, c, b] = sr
-                    ai[r, c, b] = si
-        for b in range(B):
+                for b in range(nb):
+                    ar[r, c, b] = d
+                    ai[r, c, b] = 0.0
+                for j in range(m):
+                    for b in range(nb):
+                        ar[r, c, b] -= s * (kr[r, j, b] * gr[j, c, b] - ki[r, j, b] * gi[j, c, b])
+                        ai[r, c, b] -= s * (kr[r, j, b] * gi[j, c, b] + ki[r, j, b] * gr[j, c, b])
+        for b in range(nb):
             ok[b] = True
         # A = L U in place, no row exchanges; threshold test on every pivot
         for k in range(n):
-            for b in range(B):
+            for b in range(nb):
                 mx[b] = 0.0
             for r in range(k + 1, n):
-                for b in range(B):
+                for b in range(nb):
                     mx[b] = max(mx[b], ar[r, k, b] * ar[r, k, b] + ai[r, k, b] * ai[r, k, b])
-            for b in range(B):
+            for b in range(nb):
                 p2 = ar[k, k, b] * ar[k, k, b] + ai[k, k, b] * ai[k, k, b]
-                good = p2 > 0.0 and p2 >= u2 * mx[b]
+                good = p2 >= u2 * mx[b] and p2 > 0.0
                 ok[b] = ok[b] and good
                 p2 = p2 if good else 1.0
                 ir[b] = ar[k, k, b] / p2
                 ii[b] = -ai[k, k, b] / p2
             for r in range(k + 1, n):
-                for b in range(B):
+                for b in range(nb):
                     lr = ar[r, k, b] * ir[b] - ai[r, k, b] * ii[b]
                     li = ar[r, k, b] * ii[b] + ai[r, k, b] * ir[b]
                     ar[r, k, b] = lr
                     ai[r, k, b] = li
                 for c in range(k + 1, n):
-                    for b in range(B):
+                    for b in range(nb):
                         lr = ar[r, k, b]
                         li = ai[r, k, b]
                         ar[r, c, b] -= lr * ar[k, c, b] - li * ai[k, c, b]
                         ai[r, c, b] -= lr * ai[k, c, b] + li * ar[k, c, b]
         # X L U = G: first Y U = G column by column (Y overwrites G) ...
         for c in range(n):
-            for b in range(B):
+            for b in range(nb):
                 p2 = ar[c, c, b] * ar[c, c, b] + ai[c, c, b] * ai[c, c, b]
                 p2 = p2 if p2 > 0.0 else 1.0
                 ir[b] = ar[c, c, b] / p2
                 ii[b] = -ai[c, c, b] / p2
             for r in range(m):
-                for b in range(B):
+                for k in range(c):
+                    for b in range(nb):
+                        gr[r, c, b] -= gr[r, k, b] * ar[k, c, b] - gi[r, k, b] * ai[k, c, b]
+                        gi[r, c, b] -= gr[r, k, b] * ai[k, c, b] + gi[r, k, b] * ar[k, c, b]
+                for b in range(nb):
                     yr = gr[r, c, b]
                     yi = gi[r, c, b]
-                    for k in range(c):
-                        yr -= gr[r, k, b] * ar[k, c, b] - gi[r, k, b] * ai[k, c, b]
-                        yi -= gr[r, k, b] * ai[k, c, b] + gi[r, k, b] * ar[k, c, b]
                     gr[r, c, b] = yr * ir[b] - yi * ii[b]
                     gi[r, c, b] = yr * ii[b] + yi * ir[b]
         # ... then X L = Y backwards (L unit lower)
         for c in range(n - 2, -1, -1):
             for r in range(m):
-                for b in range(B):
-                    yr = gr[r, c, b]
-                    yi = gi[r, c, b]
-                    for k in range(c + 1, n):
-                        yr -= gr[r, k, b] * ar[k, c, b] - gi[r, k, b] * ai[k, c, b]
-                        yi -= gr[r, k, b] * ai[k, c, b] + gi[r, k, b] * ar[k, c, b]
-                    gr[r, c, b] = yr
-                    gi[r, c, b] = yi
+                for k in range(c + 1, n):
+                    for b in range(nb):
+                        gr[r, c, b] -= gr[r, k, b] * ar[k, c, b] - gi[r, k, b] * ai[k, c, b]
+                        gi[r, c, b] -= gr[r, k, b] * ai[k, c, b] + gi[r, k, b] * ar[k, c, b]
         for b in range(nb):
-            if ok[b]:
-                for r in range(m):
-                    for c in range(n):
-                        out[f0 + b, r, c] = complex(gr[r, c, b], gi[r, c, b])
-            elif not _closed_loop_pivoted(G, K, s, f0 + b, out):
-                singular += 1
+            for r in range(m):
+                for c in range(n):
+                    out[f0 + b, r, c] = complex(gr[r, c, b], gi[r, c, b])
+        # frequencies whose pivots failed the threshold: again, with partial pivoting
+        for b in range(nb):
+            if not ok[b]:
+                if not _closed_loop_pivoted(G, K, s, f0 + b, out):
+                    singular += 1
     return singular
 
 
