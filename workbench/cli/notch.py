@@ -50,7 +50,8 @@ def add_parser(sub) -> None:
                    help="sections per path, or 'auto': study N = 1..--max-sections and apply the rule")
     p.add_argument("--max-sections", type=int, default=8, metavar="N", help="largest N of the study (default 8)")
     p.add_argument("--min-improvement-deg", type=float, default=0.1, metavar="DEG",
-                   help="rule: stop adding sections when one more gains less than this (default 0.1 deg)")
+                   help="rule: the smallest N after which no further section gains this much or more on average "
+                        "(default 0.1 deg)")
     p.add_argument("--sample-rate-hz", type=float, default=80.0, metavar="HZ",
                    help="flight computer sample rate for digital sections (default 80); 0 = analog only")
     p.add_argument("--analog-above-hz", type=float, default=30.0, metavar="HZ",
