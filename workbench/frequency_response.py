@@ -12,7 +12,8 @@ an open loop.  It holds
 * optional ``output_units`` / ``input_units``.
 
 Every operation is vectorized over frequency (numpy matrix products and batched
-solves, no per-frequency Python loop) and returns a new object; the arrays of an
+solves; the feedback loop solve is the compiled kernel of :mod:`workbench._kernels`;
+no per-frequency Python loop) and returns a new object; the arrays of an
 object are read-only.
 """
 

@@ -467,9 +467,6 @@ class _Scaled:
     def to_x(self, u):
         return np.where(self.is_r, 1.0 - np.exp(u), np.exp(u))
 
-    def dx_du(self, u):
-        return np.where(self.is_r, -np.exp(u), np.exp(u))
-
 
 def _slsqp(problem: GoalAttainmentProblem, sc: _Scaled, u0, pts: _Points, stage: str,
            maxiter: int):

@@ -322,10 +322,6 @@ class Crossings:
 _CROSSING_FIELDS = ("case", "kind", "frequency_hz", "gain_db", "phase_deg", "direction", "endpoint", "region")
 
 
-def _concat(parts: list[Crossings]) -> Crossings:
-    return Crossings(*(np.concatenate([getattr(p, name) for p in parts]) for name in _CROSSING_FIELDS[:-1]))
-
-
 def find_crossings(frequency_hz: np.ndarray, L: np.ndarray, evaluate: Evaluator | None = None, *,
                    L_dc: np.ndarray | None = None, L_nyquist: np.ndarray | None = None,
                    nyquist_hz: float | None = None, min_gain_db: float = -100.0) -> Crossings:
