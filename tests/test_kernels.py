@@ -42,6 +42,34 @@ def test_closed_loop_needs_pivoting():
     np.testing.assert_allclose(out, np.linalg.inv(a), rtol=0, atol=1e-9 * np.abs(np.linalg.inv(a)).max())
 
 
+def _layout(x, how):
+    """``x`` itself, as the matrix transpose of a C-contiguous array, or strided."""
+    if how == "transposed":
+        return np.ascontiguousarray(x.transpose(0, 2, 1)).transpose(0, 2, 1)
+    if how == "strided":
+        big = np.zeros((2 * x.shape[0],) + x.shape[1:], complex)
+        big[::2] = x
+        return big[::2]
+    return x
+
+
+@pytest.mark.parametrize("how", ["contiguous", "transposed", "strided"])
+def test_closed_loop_any_layout_and_pivoting(how):
+    """Storage order changes neither the result nor the pivoted re-solve's output placement."""
+    rng = np.random.default_rng(11)
+    nf, m, n = 260, 4, 3
+    g, k = _random(rng, nf, m, n), _random(rng, nf, n, m)
+    k[::3] = 0.0
+    k[::3, :, :n] = (np.eye(n) - np.array([[1e-9, 1, 0.5], [1, 2, 0.3], [0.2, 0.1, 1]]))
+    g[::3, :n, :] = np.eye(n)       # I - K G has a 1e-9 leading pivot at every third frequency
+    ref = _reference(g, k, 1.0)
+    out, singular = closed_loop(_layout(g, how), _layout(k, how), 1.0)
+    assert singular == 0
+    assert np.max(np.abs(out - ref) / np.abs(ref).max(axis=(1, 2))[:, None, None]) < 1e-9
+    if how == "transposed":            # output follows the input's storage, no copy needed
+        assert out.transpose(0, 2, 1).flags.c_contiguous
+
+
 def test_closed_loop_counts_singular_frequencies():
     g = np.broadcast_to(np.eye(2), (10, 2, 2)).astype(complex)
     k = np.zeros((10, 2, 2), complex)

@@ -34,8 +34,9 @@ _FAST = {"contract", "arcp", "nsz"}  # no reassociation: results do not depend o
 
 
 @numba.njit(cache=True, fastmath=_FAST, boundscheck=False)
-def _closed_loop_pivoted(G, K, s, f, out):
-    """One frequency ``f`` by Gauss-Jordan with partial pivoting; False if singular."""
+def _closed_loop_pivoted(G, K, s, f, of, omap):
+    """One frequency ``f`` by Gauss-Jordan with partial pivoting into row ``f`` of ``of``
+    (entry ``omap[p]`` at position ``p``); False if singular."""
     m, n = G.shape[1], G.shape[2]
     a = np.empty((n, n), np.complex128)
     perm = np.arange(n)
@@ -75,30 +76,41 @@ def _closed_loop_pivoted(G, K, s, f, out):
                 for c in range(n):
                     a[r, c] -= q * a[col, c]
     # a = (P A)^-1, so A^-1[:, perm[c]] = a[:, c]
+    x = np.empty((m, n), np.complex128)
     for r in range(m):
         for c in range(n):
             acc = 0j
             for j in range(n):
                 acc += G[f, r, j] * a[j, c]
-            out[f, r, perm[c]] = acc
+            x[r, perm[c]] = acc
+    row = of[f]
+    for p in range(m * n):
+        e = omap[p]
+        v = x[e // n, e % n]
+        row[2 * p] = v.real
+        row[2 * p + 1] = v.imag
     return True
 
 
 @numba.njit(cache=True, fastmath=_FAST, boundscheck=False)
-def _closed_loop_kernel(G, K, s, u, out):
+def _closed_loop_kernel(G, K, gf, kf, of, gmap, kmap, omap, s, u):
     """``out = G (I - s K G)^-1``; returns the number of singular frequencies.
 
-    Every inner loop runs over the frequencies of a block (contiguous, so the
-    compiler vectorizes it); the loops over matrix indices are outside.
+    ``gf``, ``kf``, ``of`` are the inputs and the output as C-contiguous float rows
+    ``[nf, 2 * entries]`` (real, imaginary interleaved); ``gmap[p]`` is the entry
+    ``j * n + c`` of ``G`` stored at position ``p`` of a row (``kmap``: ``r * m + j`` of
+    ``K``; ``omap``: of the output), so transposed storage needs no copy.  ``G`` and ``K``
+    (complex, any strides) serve the pivoted re-solve.  Every inner loop runs over the
+    frequencies of a block (contiguous, so the compiler vectorizes it); the loops over
+    matrix indices are outside.
     """
     nf, m, n = G.shape
     B = _BLOCK
-    gr = np.empty((m, n, B))
-    gi = np.empty((m, n, B))
-    kr = np.empty((n, m, B))
-    ki = np.empty((n, m, B))
-    ar = np.empty((n, n, B))
-    ai = np.empty((n, n, B))
+    wg = gf.shape[1]
+    wk = kf.shape[1]
+    gb = np.empty((2 * m * n, B))  # rows 2 (j n + c) and 2 (j n + c) + 1: Re, Im of G[j, c]
+    kb = np.empty((2 * n * m, B))  # rows 2 (r m + j), + 1: K[r, j]
+    ab = np.empty((2 * n * n, B))  # rows 2 (r n + c), + 1: A[r, c]
     ok = np.empty(B, np.bool_)
     ir = np.empty(B)
     ii = np.empty(B)
@@ -108,89 +120,134 @@ def _closed_loop_kernel(G, K, s, u, out):
     for f0 in range(0, nf, B):
         nb = min(B, nf - f0)
         for b in range(nb):
-            for j in range(m):
-                for c in range(n):
-                    v = G[f0 + b, j, c]
-                    gr[j, c, b] = v.real
-                    gi[j, c, b] = v.imag
-            for r in range(n):
-                for j in range(m):
-                    v = K[f0 + b, r, j]
-                    kr[r, j, b] = v.real
-                    ki[r, j, b] = v.imag
+            row = gf[f0 + b]
+            for p in range(wg // 2):
+                e = 2 * gmap[p]
+                gb[e, b] = row[2 * p]
+                gb[e + 1, b] = row[2 * p + 1]
+            row = kf[f0 + b]
+            for p in range(wk // 2):
+                e = 2 * kmap[p]
+                kb[e, b] = row[2 * p]
+                kb[e + 1, b] = row[2 * p + 1]
         # A = I - s K G
         for r in range(n):
             for c in range(n):
+                a_r = ab[2 * (r * n + c)]
+                a_i = ab[2 * (r * n + c) + 1]
                 d = 1.0 if r == c else 0.0
                 for b in range(nb):
-                    ar[r, c, b] = d
-                    ai[r, c, b] = 0.0
+                    a_r[b] = d
+                    a_i[b] = 0.0
                 for j in range(m):
+                    k_r = kb[2 * (r * m + j)]
+                    k_i = kb[2 * (r * m + j) + 1]
+                    g_r = gb[2 * (j * n + c)]
+                    g_i = gb[2 * (j * n + c) + 1]
                     for b in range(nb):
-                        ar[r, c, b] -= s * (kr[r, j, b] * gr[j, c, b] - ki[r, j, b] * gi[j, c, b])
-                        ai[r, c, b] -= s * (kr[r, j, b] * gi[j, c, b] + ki[r, j, b] * gr[j, c, b])
+                        a_r[b] -= s * (k_r[b] * g_r[b] - k_i[b] * g_i[b])
+                        a_i[b] -= s * (k_r[b] * g_i[b] + k_i[b] * g_r[b])
         for b in range(nb):
             ok[b] = True
         # A = L U in place, no row exchanges; threshold test on every pivot
         for k in range(n):
+            p_r = ab[2 * (k * n + k)]
+            p_i = ab[2 * (k * n + k) + 1]
             for b in range(nb):
                 mx[b] = 0.0
             for r in range(k + 1, n):
+                l_r = ab[2 * (r * n + k)]
+                l_i = ab[2 * (r * n + k) + 1]
                 for b in range(nb):
-                    mx[b] = max(mx[b], ar[r, k, b] * ar[r, k, b] + ai[r, k, b] * ai[r, k, b])
+                    mx[b] = max(mx[b], l_r[b] * l_r[b] + l_i[b] * l_i[b])
             for b in range(nb):
-                p2 = ar[k, k, b] * ar[k, k, b] + ai[k, k, b] * ai[k, k, b]
+                p2 = p_r[b] * p_r[b] + p_i[b] * p_i[b]
                 good = p2 >= u2 * mx[b] and p2 > 0.0
                 ok[b] = ok[b] and good
                 p2 = p2 if good else 1.0
-                ir[b] = ar[k, k, b] / p2
-                ii[b] = -ai[k, k, b] / p2
+                ir[b] = p_r[b] / p2
+                ii[b] = -p_i[b] / p2
             for r in range(k + 1, n):
+                l_r = ab[2 * (r * n + k)]
+                l_i = ab[2 * (r * n + k) + 1]
                 for b in range(nb):
-                    lr = ar[r, k, b] * ir[b] - ai[r, k, b] * ii[b]
-                    li = ar[r, k, b] * ii[b] + ai[r, k, b] * ir[b]
-                    ar[r, k, b] = lr
-                    ai[r, k, b] = li
+                    lr = l_r[b] * ir[b] - l_i[b] * ii[b]
+                    li = l_r[b] * ii[b] + l_i[b] * ir[b]
+                    l_r[b] = lr
+                    l_i[b] = li
                 for c in range(k + 1, n):
+                    u_r = ab[2 * (k * n + c)]
+                    u_i = ab[2 * (k * n + c) + 1]
+                    x_r = ab[2 * (r * n + c)]
+                    x_i = ab[2 * (r * n + c) + 1]
                     for b in range(nb):
-                        lr = ar[r, k, b]
-                        li = ai[r, k, b]
-                        ar[r, c, b] -= lr * ar[k, c, b] - li * ai[k, c, b]
-                        ai[r, c, b] -= lr * ai[k, c, b] + li * ar[k, c, b]
+                        x_r[b] -= l_r[b] * u_r[b] - l_i[b] * u_i[b]
+                        x_i[b] -= l_r[b] * u_i[b] + l_i[b] * u_r[b]
         # X L U = G: first Y U = G column by column (Y overwrites G) ...
         for c in range(n):
+            p_r = ab[2 * (c * n + c)]
+            p_i = ab[2 * (c * n + c) + 1]
             for b in range(nb):
-                p2 = ar[c, c, b] * ar[c, c, b] + ai[c, c, b] * ai[c, c, b]
+                p2 = p_r[b] * p_r[b] + p_i[b] * p_i[b]
                 p2 = p2 if p2 > 0.0 else 1.0
-                ir[b] = ar[c, c, b] / p2
-                ii[b] = -ai[c, c, b] / p2
+                ir[b] = p_r[b] / p2
+                ii[b] = -p_i[b] / p2
             for r in range(m):
+                y_r = gb[2 * (r * n + c)]
+                y_i = gb[2 * (r * n + c) + 1]
                 for k in range(c):
+                    x_r = gb[2 * (r * n + k)]
+                    x_i = gb[2 * (r * n + k) + 1]
+                    u_r = ab[2 * (k * n + c)]
+                    u_i = ab[2 * (k * n + c) + 1]
                     for b in range(nb):
-                        gr[r, c, b] -= gr[r, k, b] * ar[k, c, b] - gi[r, k, b] * ai[k, c, b]
-                        gi[r, c, b] -= gr[r, k, b] * ai[k, c, b] + gi[r, k, b] * ar[k, c, b]
+                        y_r[b] -= x_r[b] * u_r[b] - x_i[b] * u_i[b]
+                        y_i[b] -= x_r[b] * u_i[b] + x_i[b] * u_r[b]
                 for b in range(nb):
-                    yr = gr[r, c, b]
-                    yi = gi[r, c, b]
-                    gr[r, c, b] = yr * ir[b] - yi * ii[b]
-                    gi[r, c, b] = yr * ii[b] + yi * ir[b]
+                    yr = y_r[b]
+                    yi = y_i[b]
+                    y_r[b] = yr * ir[b] - yi * ii[b]
+                    y_i[b] = yr * ii[b] + yi * ir[b]
         # ... then X L = Y backwards (L unit lower)
         for c in range(n - 2, -1, -1):
             for r in range(m):
+                y_r = gb[2 * (r * n + c)]
+                y_i = gb[2 * (r * n + c) + 1]
                 for k in range(c + 1, n):
+                    x_r = gb[2 * (r * n + k)]
+                    x_i = gb[2 * (r * n + k) + 1]
+                    l_r = ab[2 * (k * n + c)]
+                    l_i = ab[2 * (k * n + c) + 1]
                     for b in range(nb):
-                        gr[r, c, b] -= gr[r, k, b] * ar[k, c, b] - gi[r, k, b] * ai[k, c, b]
-                        gi[r, c, b] -= gr[r, k, b] * ai[k, c, b] + gi[r, k, b] * ar[k, c, b]
+                        y_r[b] -= x_r[b] * l_r[b] - x_i[b] * l_i[b]
+                        y_i[b] -= x_r[b] * l_i[b] + x_i[b] * l_r[b]
         for b in range(nb):
-            for r in range(m):
-                for c in range(n):
-                    out[f0 + b, r, c] = complex(gr[r, c, b], gi[r, c, b])
+            row = of[f0 + b]
+            for p in range(wg // 2):
+                e = 2 * omap[p]
+                row[2 * p] = gb[e, b]
+                row[2 * p + 1] = gb[e + 1, b]
         # frequencies whose pivots failed the threshold: again, with partial pivoting
         for b in range(nb):
             if not ok[b]:
-                if not _closed_loop_pivoted(G, K, s, f0 + b, out):
+                if not _closed_loop_pivoted(G, K, s, f0 + b, of, omap):
                     singular += 1
     return singular
+
+
+def _rows(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+    """``x [nf, a, b]`` complex as C-contiguous float rows ``[nf, 2 a b]`` without a copy
+    where ``x`` or its matrix transpose is C-contiguous, and the entry map: position
+    ``p`` of a row holds entry ``i * b + j`` of ``x[f]``.  Also says whether transposed."""
+    nf, a, b = x.shape
+    idx = np.arange(a * b, dtype=np.int64)
+    if x.flags.c_contiguous:
+        return x.view(np.float64).reshape(nf, 2 * a * b), idx, False
+    xt = x.transpose(0, 2, 1)
+    if xt.flags.c_contiguous:  # row position p = j * a + i holds x[f, i, j]
+        return xt.view(np.float64).reshape(nf, 2 * a * b), (idx % a) * b + idx // a, True
+    x = np.ascontiguousarray(x)
+    return x.view(np.float64).reshape(nf, 2 * a * b), idx, False
 
 
 def closed_loop(g: np.ndarray, k: np.ndarray, sign: float = -1.0) -> tuple[np.ndarray, int]:
@@ -199,14 +256,23 @@ def closed_loop(g: np.ndarray, k: np.ndarray, sign: float = -1.0) -> tuple[np.nd
     ``g`` is ``[nf, m, n]`` complex, ``k`` is ``[nf, n, m]`` (any strides; the
     loop matrix ``I - sign K G`` is ``n x n``).  Returns ``(out [nf, m, n],
     n_singular)``; frequencies where the loop matrix is singular hold garbage and
-    are counted in ``n_singular`` (the caller raises).
+    are counted in ``n_singular`` (the caller raises).  Where ``g`` is the matrix
+    transpose of a C-contiguous array, so is ``out`` (``out.transpose(0, 2, 1)`` is
+    then C-contiguous), and neither is copied.
     """
     g = np.asarray(g, np.complex128)
     k = np.asarray(k, np.complex128)
-    out = np.empty(g.shape, np.complex128)
-    if g.shape[0] == 0:
-        return out, 0
-    bad = _closed_loop_kernel(g, k, float(sign), _THRESHOLD, out)
+    nf, m, n = g.shape
+    if nf == 0:
+        return np.empty(g.shape, np.complex128), 0
+    gf, gmap, transposed = _rows(g)
+    kf, kmap, _ = _rows(k)
+    if transposed:
+        out = np.empty((nf, n, m), np.complex128).transpose(0, 2, 1)
+    else:
+        out = np.empty((nf, m, n), np.complex128)
+    of, omap, _ = _rows(out)
+    bad = _closed_loop_kernel(g, k, gf, kf, of, gmap, kmap, omap, float(sign), _THRESHOLD)
     return out, int(bad)
 
 
