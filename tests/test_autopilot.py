@@ -361,6 +361,9 @@ def test_compiled_loop_evaluation_equals_numpy(cr826):
                                    rtol=1e-11)
         np.testing.assert_allclose(loop.evaluate(case[:40], f[:40]), loop.evaluate_numpy(case[:40], f[:40]),
                                    rtol=1e-11)
+        grid = loop.grid()
+        np.testing.assert_allclose(loop_kernels.evaluate_grid_modal(data, grid), loop.evaluate_grid_numpy(grid),
+                                   rtol=1e-11)
 
 
 def test_filter_evaluation_and_roots_equal_the_filter_module():
@@ -415,3 +418,88 @@ def test_without_numba_the_numpy_path_gives_the_same_margins(monkeypatch):
     for a, b in zip(fast.modes, slow.modes, strict=True):
         assert a["peak_gain_db"] == pytest.approx(b["peak_gain_db"], abs=1e-9)
     assert fast.stability == slow.stability
+
+
+def _blended_variants(cr826):
+    """Loops with several dynamic rate gyros in the blend: the booster at every flight time (three
+    gyros), CR-826 with both gyros blended, the booster with perturbed slopes/weights, digital with a
+    fractional delay and a rate filter, analog, and a 5-case dispersion batch."""
+    from workbench.dispersions import DispersionSpec, sample_dispersions
+
+    out = []
+    for t in ("max_q", "liftoff", "booster_burnout"):
+        ft = load_flight_time(BOOSTER, t)
+        out.append((ft, PDAutopilot.from_flight_time(ft), None))
+    ft = load_flight_time(BOOSTER)
+    sd = dataclasses.replace(cr826.sensor_dynamics, rate_gyro_omega_rad_s=90.0, rate_gyro_damping_ratio=0.2)
+    cr = dataclasses.replace(cr826, sensor_dynamics=sd)
+    out.append((cr, PDAutopilot.from_flight_time(cr, rate_weights={"SN400": 0.4, "SN966": 0.6}, delay_s=0.013,
+                                                 rate_filter=NOTCHES), None))
+    out.append((cr, PDAutopilot.from_flight_time(cr, rate_weights={"SN400": -0.3, "SN966": 1.3}, sample_time_s=0.0,
+                                                 delay_s=0.01), None))
+    bent = dataclasses.replace(ft, bending=tuple(dataclasses.replace(b, slope_at_sensor_rad_per_m={
+        s: v * (1.3 if s == "aft" else 0.8) for s, v in b.slope_at_sensor_rad_per_m.items()}) for b in ft.bending))
+    out.append((bent, PDAutopilot.from_flight_time(bent, rate_weights={"IU": 0.5, "intertank": 0.2, "aft": 0.3}), None))
+    cs = sample_dispersions(ft, DispersionSpec(delay_added_s=(0.0, 0.012)), 5, seed=4)
+    out.append((ft, PDAutopilot.from_flight_time(ft), cs))
+    return out
+
+
+@pytest.mark.parametrize("force_dense", [False, True])
+def test_merged_parallel_gyros_equal_the_full_plant(cr826, monkeypatch, force_dense):
+    """Gyros with identical dynamics read through the blend are merged into one (an exact reduction):
+    the loop response, the margins, the closed-loop poles (with the merged-away gyro differences) and
+    the Nyquist/eigenvalue counts equal those of the unreduced plant; also on the dense fallback."""
+    import workbench.autopilot as autopilot_module
+
+    if force_dense:
+        monkeypatch.setattr(autopilot_module, "_COND_LIMIT", 0.0)
+    for ft, ap, cs in _blended_variants(cr826):
+        kw = {} if cs is None else dict(params=cs.params, Kp=cs.Kp, Kd=cs.Kd, delay_s=cs.delay_s)
+        merged = open_loop(ft, ap, **kw)
+        monkeypatch.setattr(autopilot_module, "_MERGE_PARALLEL_GYROS", False)
+        full = open_loop(ft, ap, **kw)
+        monkeypatch.setattr(autopilot_module, "_MERGE_PARALLEL_GYROS", True)
+        assert merged.hidden_lam is not None and full.hidden_lam is None
+        assert merged.lam.shape[1] == full.lam.shape[1] - merged.hidden_lam.shape[1]
+        assert bool(merged.dense) == force_dense
+        f = np.geomspace(0.01, 24.0, 400)
+        for c in range(merged.nc):
+            np.testing.assert_allclose(merged.evaluate_numpy(c, f), full.evaluate_numpy(c, f), rtol=1e-8)
+        pm_, pf = closed_loop_poles(merged), closed_loop_poles(full)
+        assert pm_.shape == pf.shape
+        for a, b in zip(pm_, pf, strict=True):
+            np.testing.assert_allclose(_sorted(a), _sorted(b), rtol=1e-6, atol=1e-8)
+        assert [x.tolist() for x in merged.open_loop_unstable_poles()] == \
+            [x.tolist() for x in full.open_loop_unstable_poles()]
+        bm_m, st_m, _, _ = analyze_loop(merged, Criteria())
+        bm_f, st_f, _, _ = analyze_loop(full, Criteria())
+        np.testing.assert_array_equal(st_m.eig_unstable, st_f.eig_unstable)
+        np.testing.assert_array_equal(st_m.winding_ccw, st_f.winding_ccw)
+        assert st_m.agree.all() and st_f.agree.all()
+        a, b = bm_m.crossings, bm_f.crossings
+        np.testing.assert_array_equal(a.kind, b.kind)
+        np.testing.assert_allclose(a.frequency_hz, b.frequency_hz, rtol=1e-9)
+        np.testing.assert_allclose(a.gain_db, b.gain_db, atol=1e-7)
+
+
+def test_modes_are_identified_on_their_own_poles_with_or_without_the_gyro_merge(monkeypatch):
+    """Slosh and bending modes are found on their own poles in dispersed vehicles, with the three
+    booster gyros merged or not: the full plant's triple gyro pole has eigenvectors with rounding-level
+    generalized coordinates, whose noise shares once claimed the LOX slosh mode (at the gyros' 20 Hz)."""
+    import workbench.autopilot as autopilot_module
+    from workbench.dispersions import DispersionSpec, sample_dispersions
+
+    ft = load_flight_time(BOOSTER)
+    ap = PDAutopilot.from_flight_time(ft, delay_s=0.02)
+    cs = sample_dispersions(ft, DispersionSpec(delay_choices_s=(0.0, 0.02)), 120, seed=2026, autopilot=ap)
+    merged = open_loop(ft, ap, cs.params, Kp=cs.Kp, Kd=cs.Kd, delay_s=cs.delay_s)
+    monkeypatch.setattr(autopilot_module, "_MERGE_PARALLEL_GYROS", False)
+    full = open_loop(ft, ap, cs.params, Kp=cs.Kp, Kd=cs.Kd, delay_s=cs.delay_s)
+    _, _, f_merged, _ = merged.modes()
+    _, _, f_full, _ = full.modes()
+    np.testing.assert_allclose(f_full, f_merged, rtol=1e-9)
+    # each mode within 30 % of its own uncoupled frequency (the dispersion moves them 10 %)
+    p = cs.params
+    own = np.concatenate([p["slosh_frequency_rad_s"], p["bending_frequency_rad_s"]], axis=1) / (2 * np.pi)
+    assert np.all(np.abs(np.log(f_merged / own)) < np.log(1.3))

@@ -297,3 +297,24 @@ def test_unwrap_equals_numpy():
         p = np.angle(np.exp(1j * np.cumsum(rng.uniform(-3.5, 3.5, size=shape), axis=-1)))
         p[..., 3] = np.pi
         np.testing.assert_array_equal(_unwrap(p), np.unwrap(p, axis=-1))
+
+
+def test_continuous_phase_equals_numpy_unwrap():
+    """The running sum of step angles equals numpy.unwrap of the angles (shifted to start in
+    (-270, 90] deg), also across exact zeros and non-finite points, where it unwraps instead."""
+    rng = np.random.default_rng(3)
+    for shape in [(1, 800), (4, 300), (9,)]:
+        ph = np.cumsum(rng.uniform(-3.0, 3.0, size=shape), axis=-1)
+        L = rng.uniform(0.1, 10.0, size=shape) * np.exp(1j * ph)
+        ref = np.degrees(np.unwrap(np.angle(L), axis=-1))
+        first = ref[..., :1]
+        ref = ref + np.where((first > 90.0) | (first <= -270.0), 360.0 * np.ceil((-270.0 - first) / 360.0 + 1e-12), 0.0)
+        np.testing.assert_allclose(continuous_phase_deg(L), ref, atol=1e-9)
+        assert np.all(continuous_phase_deg(L)[..., 0] > -270.0) and np.all(continuous_phase_deg(L)[..., 0] <= 90.0)
+        for bad in (0.0, np.inf, 1e-200):
+            Lb = L.copy()
+            Lb[..., 4] = bad
+            refb = np.degrees(np.unwrap(np.angle(Lb), axis=-1))
+            refb = refb + np.where((refb[..., :1] > 90.0) | (refb[..., :1] <= -270.0),
+                                   360.0 * np.ceil((-270.0 - refb[..., :1]) / 360.0 + 1e-12), 0.0)
+            np.testing.assert_allclose(continuous_phase_deg(Lb), refb, atol=1e-9)

@@ -9,7 +9,7 @@ import control
 import numpy as np
 import pytest
 
-from workbench.errors import InputFileError
+from workbench.errors import InputFileError, ValidationError
 from workbench.frequency_response import FrequencyResponse
 from workbench.vehicle import load_flight_time, read_vehicle
 from workbench.vehicle_model import build_state_space, nominal_parameters, plant_matrices
@@ -255,3 +255,41 @@ def test_unreadable_files(tmp_path):
         read_vehicle(tmp_path / "missing.toml")
     with pytest.raises(InputFileError, match="not valid TOML"):
         read_vehicle(_write(tmp_path, "[meta\nname="))
+
+
+def _response(pm, rows, s):
+    """``C[rows] (sI - A)^-1 b_delta`` of a (batched) plant at one complex frequency -> ``[nc, len(rows)]``."""
+    A, B, C = (m[None] if m.ndim == 2 else m for m in (pm.A, pm.B, pm.C))
+    x = np.linalg.solve(s * np.eye(A.shape[-1]) - A, B[..., :1])
+    return np.einsum("ckn,cno->cko", C[:, rows], x)[..., 0]
+
+
+def test_blended_gyro_plant_equals_the_full_plant():
+    """plant_matrices(rate_blend=w): the blended gyros as one gyro.  Its rate output equals the
+    full plant's sum_k w_k rate_k at every frequency, its attitude outputs are unchanged, and its
+    poles plus one gyro pair per gyro left out are the full plant's poles (batched too)."""
+    from workbench.vehicle_model import gyro_poles
+
+    ft = load_flight_time(BOOSTER)
+    p = nominal_parameters(ft)
+    p["bending_frequency_rad_s"] = p["bending_frequency_rad_s"] * np.array([[1.0], [1.07]])
+    for params, w in ((None, {"IU": 0.1, "intertank": 0.8, "aft": 0.1}), (p, {"IU": -0.4, "aft": 1.4}),
+                      (None, {"IU": 0.5, "intertank": 0.0, "aft": 0.5})):
+        full, blend = plant_matrices(ft, params), plant_matrices(ft, params, rate_blend=w)
+        assert blend.A.shape[-1] == full.A.shape[-1] - 2 * (len(ft.rate_gyros) - 1)
+        assert "rate_blend" in blend.outputs and not any(o.startswith("rate_I") for o in blend.outputs)
+        for s in (0.3j, 2.0 + 5.0j, 40.0j):
+            g_full = _response(full, [full.output_index(f"rate_{g}") for g in w], s)
+            g_blend = _response(blend, [blend.output_index("rate_blend")], s)[:, 0]
+            np.testing.assert_allclose(g_blend, g_full @ np.array(list(w.values())), rtol=1e-10)
+            np.testing.assert_allclose(_response(blend, [blend.output_index("theta_IU")], s),
+                                       _response(full, [full.output_index("theta_IU")], s), rtol=1e-10)
+        def ordered(r):     # a multiset of roots in a rounding-proof order
+            return r[np.lexsort((np.round(r.imag, 5), np.round(r.real, 5)))]
+        ev_full = np.linalg.eigvals(full.A).reshape(-1, full.A.shape[-1])
+        ev_blend = np.linalg.eigvals(blend.A).reshape(-1, blend.A.shape[-1])
+        extra = np.tile(gyro_poles(ft), len(ft.rate_gyros) - 1)
+        for a, b in zip(ev_full, ev_blend, strict=True):
+            np.testing.assert_allclose(ordered(a), ordered(np.concatenate([b, extra])), rtol=1e-7, atol=1e-9)
+    with pytest.raises(ValidationError, match="not rate gyros"):
+        plant_matrices(ft, rate_blend={"nope": 1.0})

@@ -45,7 +45,7 @@ from .filters import Filter
 from .frequency_response import FrequencyResponse
 from .grids import batch_pole_grid, default_band, s_plane
 from .vehicle import FlightTime
-from .vehicle_model import PlantMatrices, mode_coordinates, plant_matrices
+from .vehicle_model import PlantMatrices, gyro_poles, mode_coordinates, plant_matrices
 
 __all__ = ["PDAutopilot", "LoopModel", "open_loop", "closed_loop_poles", "required_rate_filter",
            "BlendResult", "blend_rate_gyros", "filter_state_space"]
@@ -248,6 +248,9 @@ def _observed_states(A: np.ndarray, C: np.ndarray) -> np.ndarray:
         count = new_count
 
 
+_MERGE_PARALLEL_GYROS = True     # tests switch the blended-gyro plant off to compare with the full one
+
+
 @dataclass
 class LoopModel:
     """The Eq. 7 open loop of ``nc`` cases (one vehicle or a dispersion), ready to evaluate.
@@ -280,6 +283,8 @@ class LoopModel:
     B: np.ndarray | None = None     # [nc, n] its input column (delta_c)
     Cl: np.ndarray | None = None    # [nc, 2, n] its loop outputs (attitude, blended rate)
     vinv: np.ndarray | None = None  # [nc, n, n] V^-1 (identity for dense cases)
+    hidden_lam: np.ndarray | None = None   # [nc, h] poles of the gyro differences merged away (unobservable;
+                                          # closed-loop poles too: see open_loop and plant_matrices(rate_blend))
 
     def __post_init__(self):
         """Evaluation data: per-case residues with the gains folded in, as columns ``[nc, n, k]``
@@ -428,7 +433,15 @@ class LoopModel:
         return out.reshape(shape)
 
     def evaluate_grid(self, f: np.ndarray) -> np.ndarray:
-        """``L`` on per-case grids ``f [nc, nf]`` -> ``[nc, nf]`` (batched matrix products)."""
+        """``L`` on per-case grids ``f [nc, nf]`` -> ``[nc, nf]``: compiled
+        (:func:`workbench.loop_kernels.evaluate_grid_modal`) when numba is there and no case is
+        dense, else :meth:`evaluate_grid_numpy`."""
+        if not self.dense and loop_kernels.available():
+            return loop_kernels.evaluate_grid_modal(self._kernel_data(), f)
+        return self.evaluate_grid_numpy(f)
+
+    def evaluate_grid_numpy(self, f: np.ndarray) -> np.ndarray:
+        """:meth:`evaluate_grid` in numpy (batched matrix products; the reference of the compiled loop)."""
         f = np.atleast_2d(np.asarray(f, float))
         nc, nf = f.shape
         n = self.lam.shape[1]
@@ -476,8 +489,8 @@ class LoopModel:
         from the modal data (``V e^(Lambda T) V^-1``); dense cases from their matrix exponentials."""
         V, vinv = self.vecs, self.vinv
         Phi = ((V * self.poles[:, None, :]) @ vinv).real
-        G0 = np.einsum("cij,cj->ci", V, self.g0).real
-        G1 = np.einsum("cij,cj->ci", V, self.g1).real if self._frac else np.zeros(G0.shape)   # g1 = 0
+        G0 = (V @ self.g0[:, :, None])[:, :, 0].real
+        G1 = (V @ self.g1[:, :, None])[:, :, 0].real if self._frac else np.zeros(G0.shape)   # g1 = 0
         for cc, (P, g0, g1, _) in self.dense.items():
             Phi[cc], G0[cc], G1[cc] = P, g0, g1
         return Phi, G0, G1
@@ -556,6 +569,8 @@ class LoopModel:
         for cc in self.dense:        # residues are not modal there: count every unstable pole
             P[cc] = np.sum(unstable[cc])
             hidden[cc] = 0
+        if self.hidden_lam is not None:     # merged-away gyro differences (unobservable)
+            hidden = hidden + np.sum(self.hidden_lam.real > 1e-12 * np.maximum(np.abs(self.hidden_lam), 1.0), axis=1)
         return P, hidden
 
     def winding_ccw(self, f: np.ndarray, L: np.ndarray, L_dc=None, L_nyquist=None, extra=None) -> np.ndarray:
@@ -569,8 +584,11 @@ class LoopModel:
         cases = np.arange(self.nc)
         f, L = np.atleast_2d(f), np.atleast_2d(L)
         if extra is not None and np.size(extra[0]) and self.nc == 1:
-            ff = np.concatenate([f[0], np.asarray(extra[1], float)])
-            L = np.concatenate([L[0], np.asarray(extra[2], complex)])[np.argsort(ff, kind="stable")][None]
+            # as a stable sort of the grid followed by the extra points: each extra point after the
+            # grid points at its frequency, extra points in frequency order
+            ef, eL = np.asarray(extra[1], float), np.asarray(extra[2], complex)
+            order = np.argsort(ef, kind="stable")
+            L = np.insert(L[0], np.searchsorted(f[0], ef[order], side="right"), eL[order])[None]
         elif extra is not None and np.size(extra[0]):
             ec, ef, eL = (np.asarray(x) for x in extra)
             order = np.lexsort((ef, ec))
@@ -590,8 +608,12 @@ class LoopModel:
             if L_nyquist is None:
                 L_nyquist = self.evaluate(cases, np.full(self.nc, 0.5 / self.T))
             cols.append(np.reshape(L_nyquist, (-1, 1)))
-        d = np.diff(np.angle(1.0 + np.concatenate(cols, axis=1)), axis=1)
-        d = (d + np.pi) % (2 * np.pi) - np.pi                   # each step's change, in [-pi, pi)
+        z = 1.0 + np.concatenate(cols, axis=1)
+        if np.all(z != 0):          # each step's change, in (-pi, pi]: the angle of z[k+1] conj(z[k])
+            d = np.angle(z[:, 1:] * np.conj(z[:, :-1]))
+        else:                       # 1 + L = 0 on a sample: the change of the angles, in [-pi, pi)
+            d = np.diff(np.angle(z), axis=1)
+            d = (d + np.pi) % (2 * np.pi) - np.pi
         # the mirrored negative-frequency half doubles the change; 1 + L -> 1 at infinity (analog)
         return np.rint(2 * d.sum(axis=1) / (2 * np.pi)).astype(int)
 
@@ -624,7 +646,12 @@ def open_loop(ft: FlightTime, autopilot: PDAutopilot | None = None, params: dict
     for g in ap.rate_weights:
         if g not in gyros:
             raise ValidationError(f"open_loop: {g!r} is not a rate gyro of this vehicle (have {gyros})")
-    pm = plant_matrices(ft, params)
+    # Several dynamic gyros in the blend: the loop's plant has them as one gyro (an exact reduction,
+    # plant_matrices(rate_blend=...)); the differences between them are unobservable, and their poles
+    # (one gyro pair per gyro merged away) are kept as closed-loop poles and hidden-pole counts.
+    blended = [g for g, w in ap.rate_weights.items() if w != 0]
+    merge = _MERGE_PARALLEL_GYROS and ft.sensor_dynamics.rate_gyro_omega_rad_s > 0 and len(blended) >= 2
+    pm = plant_matrices(ft, params, rate_blend=ap.rate_weights if merge else None)
     A, B, C, D = (np.asarray(m) for m in (pm.A, pm.B, pm.C, pm.D))
     if A.ndim == 2:
         A, B, C, D = A[None], B[None], C[None], D[None]
@@ -633,14 +660,21 @@ def open_loop(ft: FlightTime, autopilot: PDAutopilot | None = None, params: dict
         A, B, C, D = (np.broadcast_to(m, (nc,) + m.shape[-2:]) for m in (A, B, C, D))
     B = B[..., 0]
     i_att = pm.output_index(f"theta_{ap.attitude_sensor}")
-    i_rat = [pm.output_index(f"rate_{g}") for g in ap.rate_weights]
-    w_rat = np.array(list(ap.rate_weights.values()), float)
-    c_att = C[:, i_att]
-    c_rat = np.einsum("k,ckn->cn", w_rat, C[:, i_rat])
-    if np.abs(D[:, i_att, 0]).max() + (np.abs(w_rat) * np.abs(D[:, i_rat, 0]).max(axis=0)).sum() > 0:
+    if merge:
+        i_rat, w_rat = [pm.output_index("rate_blend")], np.ones(1)
+    else:
+        i_rat = [pm.output_index(f"rate_{g}") for g in ap.rate_weights]
+        w_rat = np.array(list(ap.rate_weights.values()), float)
+    if D[:, i_att, 0].any() or (D[:, i_rat, 0] * w_rat).any():
         raise ValidationError("open_loop: the sensors have direct feedthrough from delta_c; not supported")
-    Cl = np.stack([c_att, c_rat], axis=1)                                  # [nc, 2, n]
+    Cl = np.empty((nc, 2, A.shape[-1]))                                    # [nc, 2, n]
+    Cl[:, 0] = C[:, i_att]
+    Cl[:, 1] = w_rat @ C[:, i_rat]
     keep = _observed_states(A, Cl)
+    hidden_lam = None
+    if merge:               # the gyro pair once per gyro merged away, per case
+        hidden_lam = np.array(gyro_poles(ft).tolist() * (len(blended) - 1))[None]
+        hidden_lam = hidden_lam if nc == 1 else np.repeat(hidden_lam, nc, axis=0)
     ik = np.flatnonzero(keep)
     A, B, Cl = A[:, ik[:, None], ik], B[:, ik], Cl[:, :, ik]
     lam, V = np.linalg.eig(A)
@@ -654,11 +688,11 @@ def open_loop(ft: FlightTime, autopilot: PDAutopilot | None = None, params: dict
         vinv = np.where(good[:, None, None], vinv, eye)
     else:
         Vs = V
-    bm = np.einsum("cij,cj->ci", vinv, B)                                   # [nc, n] modal input V^-1 B
+    bm = (vinv @ B[:, :, None])[:, :, 0]                                   # [nc, n] modal input V^-1 B
     cm = Cl @ Vs                                                            # [nc, 2, n]
 
     T = ap.sample_time_s
-    delay = np.broadcast_to(np.asarray(ap.delay_s if delay_s is None else delay_s, float), (nc,)).copy()
+    delay = _per_case(ap.delay_s if delay_s is None else delay_s, nc)
     if (delay < 0).any():
         raise ValidationError("open_loop: delays must be >= 0")
     if T > 0:
@@ -677,10 +711,16 @@ def open_loop(ft: FlightTime, autopilot: PDAutopilot | None = None, params: dict
     for cc in np.flatnonzero(~good):
         dense[int(cc)] = _dense_case(A[cc], B[cc], Cl[cc], T, float(eps[cc]))
         r0[cc] = r1[cc] = 0.0
-    kp = np.broadcast_to(np.asarray(ap.Kp if Kp is None else Kp, float), (nc,)).copy()
-    kd = np.broadcast_to(np.asarray(ap.Kd_s if Kd is None else Kd, float), (nc,)).copy()
+    kp = _per_case(ap.Kp if Kp is None else Kp, nc)
+    kd = _per_case(ap.Kd_s if Kd is None else Kd, nc)
     return LoopModel(ft, ap, pm, keep, lam, V, cm, g0, g1, r0, r1, poles, d.astype(int), eps, delay, kp, kd, dense,
-                     np.ascontiguousarray(A), np.ascontiguousarray(B), np.ascontiguousarray(Cl), vinv)
+                     np.ascontiguousarray(A), np.ascontiguousarray(B), np.ascontiguousarray(Cl), vinv, hidden_lam)
+
+
+def _per_case(x, nc: int) -> np.ndarray:
+    """A scalar or ``[nc]`` value as a fresh float array ``[nc]``."""
+    a = np.asarray(x, float)
+    return np.full(nc, float(a)) if a.ndim == 0 else np.broadcast_to(a, (nc,)).copy()
 
 
 def _inverse(V: np.ndarray) -> np.ndarray:
@@ -737,21 +777,34 @@ def closed_loop_poles(loop: LoopModel, pade_order: int = 6) -> np.ndarray:
         groups = [(int(k // 2), bool(k % 2), np.flatnonzero(keys == k)) for k in
                   (keys[:1] if nc == 1 else np.unique(keys))]
         for d, frac, idx in groups:
-            eig = np.linalg.eigvals(_cl_digital(Phi[idx], G0[idx], G1[idx], loop.Cl[idx], loop.Kp[idx],
-                                                loop.Kd[idx], d, frac, fa, fr))
+            eig = _eigvals(_cl_digital(Phi[idx], G0[idx], G1[idx], loop.Cl[idx], loop.Kp[idx],
+                                       loop.Kd[idx], d, frac, fa, fr))
             for c, e in zip(idx, eig, strict=True):
                 out[c] = e
     else:
         for tau in np.unique(loop.delay_s):
             idx = np.flatnonzero(loop.delay_s == tau)
-            eig = np.linalg.eigvals(_cl_analog(loop.A[idx], loop.B[idx], loop.Cl[idx], loop.Kp[idx], loop.Kd[idx],
-                                               float(tau), pade_order, fa, fr))
+            eig = _eigvals(_cl_analog(loop.A[idx], loop.B[idx], loop.Cl[idx], loop.Kp[idx], loop.Kd[idx],
+                                      float(tau), pade_order, fa, fr))
             for c, e in zip(idx, eig, strict=True):
                 out[c] = e
+    if loop.hidden_lam is not None:     # the unobservable gyro differences merged away by open_loop
+        extra = np.exp(loop.hidden_lam * loop.T) if loop.digital else loop.hidden_lam
+        out = [np.concatenate([v, e]) for v, e in zip(out, extra, strict=True)]
     if len({v.size for v in out}) == 1:
         return np.array(out)
     width = max(v.size for v in out)
     return np.array([np.pad(v.astype(complex), (0, width - v.size), constant_values=np.nan) for v in out])
+
+
+def _eigvals(M: np.ndarray) -> np.ndarray:
+    """Eigenvalues of a batch of real matrices ``[k, N, N]`` -> complex ``[k, N]``; a single
+    matrix straight through LAPACK ``dgeev`` (numpy's wrapper costs more than the solve at this size)."""
+    if M.shape[0] == 1 and M.dtype == np.float64 and M.shape[1]:
+        wr, wi, *_, info = scipy.linalg.lapack.dgeev(M[0], compute_vl=0, compute_vr=0, overwrite_a=1)
+        if info == 0:
+            return (wr + 1j * wi)[None]
+    return np.linalg.eigvals(M).astype(complex, copy=False)
 
 
 def _controller_rows(Cm, kp, kd, N, n, ia, ir, fa, fr):
@@ -784,16 +837,12 @@ def _cl_digital(Phi, G0, G1, Cm, kp, kd, d, frac, fa, fr):
     M = np.zeros((k, N, N), dtype)
     urow = _controller_rows(Cm.astype(dtype, copy=False), kp, kd, N, n, ia, ir, fa, fr)
 
-    def past(j):                                  # rows giving u[k-j]
-        if j == 0:
-            return urow
-        r = np.zeros((k, N), dtype)
-        r[:, n + j - 1] = 1.0
-        return r
     M[:, :n, :n] = Phi
-    M[:, :n] += G0[:, :, None] * past(d)[:, None, :]
-    if frac:
-        M[:, :n] += G1[:, :, None] * past(d + 1)[:, None, :]
+    for j, G in ((d, G0), (d + 1, G1)) if frac else ((d, G0),):
+        if j == 0:                                # u[k] itself: the controller row
+            M[:, :n] += G[:, :, None] * urow[:, None, :]
+        else:                                     # u[k-j]: one past-command state
+            M[:, :n, n + j - 1] += G
     if m:
         M[:, n] = urow
         for j in range(1, m):

@@ -95,15 +95,14 @@ def analyze_loop(loop: LoopModel, criteria: Criteria, *, points_per_decade: int 
                  points_per_mode: int = 24) -> tuple[BatchMargins, StabilityCheck, np.ndarray, np.ndarray]:
     """Margins and stability of every case of a loop -> (margins, stability, grid, L)."""
     f = loop.grid(points_per_decade, points_per_mode)
-    L = loop.evaluate_grid(f)
+    nc = loop.nc
+    # the grid plus 0 Hz and (digital) the Nyquist frequency, in one evaluation
+    ends = [np.zeros((nc, 1))] + ([np.full((nc, 1), loop.nyquist_hz)] if loop.digital else [])
+    Lx = loop.evaluate_grid(np.concatenate([f] + ends, axis=1))
+    L = Lx[:, :f.shape[1]]
+    L_dc, L_ny = Lx[:, f.shape[1]], (Lx[:, f.shape[1] + 1] if loop.digital else None)
     names, kinds, fm, zm = loop.modes()
     modes = ModeSet(names, kinds, fm, zm)
-    cases = np.arange(loop.nc)
-    if loop.digital:        # 0 Hz and the Nyquist frequency in one call
-        ends = loop.evaluate(np.concatenate([cases, cases]), np.repeat([0.0, loop.nyquist_hz], loop.nc))
-        L_dc, L_ny = ends[:loop.nc], ends[loop.nc:]
-    else:
-        L_dc, L_ny = loop.evaluate(cases, np.zeros(loop.nc)), None
     bm = compute_margins(f, L, loop.evaluate, modes, criteria, L_dc=L_dc, L_nyquist=L_ny,
                          nyquist_hz=loop.nyquist_hz, continuous_time=not loop.digital, refine=loop.refiner())
     P, hidden = loop.open_loop_unstable_poles()

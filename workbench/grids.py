@@ -137,20 +137,27 @@ def batch_pole_grid(poles, sample_time_s: float | None, f_min_hz: float, f_max_h
     """
     poles = np.atleast_2d(np.asarray(poles, complex))
     nc = poles.shape[0]
-    base = log_grid(f_min_hz, f_max_hz, points_per_decade)
-    parts = [np.broadcast_to(base, (nc, base.size))]
+
+    def rows(x):            # a shared row for every case (a view for one case)
+        return x[None] if nc == 1 else np.broadcast_to(x, (nc, x.size))
+    parts = [rows(log_grid(f_min_hz, f_max_hz, points_per_decade))]
     if fixed_roots is not None and np.size(fixed_roots):
         # as pole_grid(fixed_roots, f_min_hz, f_max_hz, points_per_decade=2): clusters plus 2 points a decade
         wn, zeta, ok = _cluster_inputs(np.ravel(fixed_roots), sample_time_s, damping_threshold)
         fixed = resonance_points(wn[ok], zeta[ok], points_per_mode).ravel()
-        fixed = np.sort(np.concatenate([log_grid(f_min_hz, f_max_hz, 2),
-                                        fixed[(fixed >= f_min_hz) & (fixed <= f_max_hz)]]))
-        fixed = fixed[np.concatenate([[True], np.diff(fixed) > 1e-12 * fixed[1:]])]      # distinct points
-        parts.append(np.broadcast_to(fixed, (nc, fixed.size)))
+        fixed = np.concatenate([log_grid(f_min_hz, f_max_hz, 2), fixed[(fixed >= f_min_hz) & (fixed <= f_max_hz)]])
+        fixed.sort()
+        keep = np.empty(fixed.size, bool)                                  # distinct points
+        keep[0] = True
+        np.greater(fixed[1:] - fixed[:-1], 1e-12 * fixed[1:], out=keep[1:])
+        parts.append(rows(fixed[keep]))
     wn, zeta, ok = _cluster_inputs(poles, sample_time_s, damping_threshold)
     cols = ok.any(axis=0)                                                  # drop slots no row uses
-    wn, zeta, ok = wn[:, cols], zeta[:, cols], ok[:, cols]
+    if not cols.all():
+        wn, zeta, ok = wn[:, cols], zeta[:, cols], ok[:, cols]
     pts = resonance_points(wn, zeta, points_per_mode)                     # [nc, n, k]
     pts = np.where(ok[..., None] & (pts >= f_min_hz) & (pts <= f_max_hz), pts, f_max_hz)
     parts.append(pts.reshape(nc, -1))
-    return np.sort(np.concatenate(parts, axis=1), axis=1)
+    out = np.concatenate(parts, axis=1)
+    out.sort(axis=1)
+    return out

@@ -12,6 +12,12 @@ pure delay -- :meth:`LoopModel.evaluate`).  Each bracket sees the same iterates 
 in the lockstep reference, so the results agree to rounding; the tests compare
 the two.  It is used whenever no case needs the dense (matrix-exponential)
 fallback.
+
+:func:`evaluate_grid_modal` evaluates the same loop on whole per-case grids
+(:meth:`LoopModel.evaluate_grid`; reference :meth:`LoopModel.evaluate_grid_numpy`):
+frequency-innermost loops that the compiler vectorizes, and ``1/(x - p)`` as
+``conj(x - p) / |x - p|^2`` in real arithmetic (numba's general complex division is
+several times slower), about 4x the numpy evaluation for one vehicle.
 """
 
 from __future__ import annotations
@@ -21,7 +27,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["available", "refine_modal", "evaluate_modal"]
+__all__ = ["available", "refine_modal", "evaluate_modal", "evaluate_grid_modal"]
 
 
 def available() -> bool:
@@ -30,42 +36,39 @@ def available() -> bool:
 
 
 _jit = numba.njit(cache=True, error_model="numpy")
+_inline = numba.njit(cache=True, error_model="numpy", inline="always")   # small helpers: no call, no refcounts
 
-@_jit
-def _horner(c, x):
-    v = c[0] + 0j
-    for i in range(1, c.size):
-        v = v * x + c[i]
-    return v
+@_inline
+def _div(a, b):
+    """``a / b`` as ``a conj(b) / |b|^2`` (numba's general complex division is several times slower)."""
+    br, bi = b.real, b.imag
+    s = 1.0 / (br * br + bi * bi)
+    return complex((a.real * br + a.imag * bi) * s, (a.imag * br - a.real * bi) * s)
 
-@_jit
+@_inline
 def _filter(b, a, x):
+    """Product over sections of ``b(x) / a(x)`` (Horner; indexed, no row views)."""
     h = 1.0 + 0j
     for s in range(b.shape[0]):
-        h *= _horner(b[s], x) / _horner(a[s], x)
+        nb, na = b[s, 0] + 0j, a[s, 0] + 0j
+        for i in range(1, b.shape[1]):
+            nb = nb * x + b[s, i]
+            na = na * x + a[s, i]
+        h *= _div(nb, na)
     return h
 
-@_jit
-def _loop(c, f, poles, res, digital, T, split, frames, delay, ba, aa, br, ar):
-    """Eq. 7 at one (case, frequency): the modal sums, filters and delay."""
-    w = 2.0 * math.pi * f
-    x = complex(math.cos(w * T), math.sin(w * T)) if digital else complex(0.0, w)
-    k = res.shape[2]
-    a0 = a1 = a2 = a3 = 0j
-    for i in range(poles.shape[1]):
-        q = 1.0 / (x - poles[c, i])
-        a0 += res[c, i, 0] * q
-        if k > 1:
-            a1 += res[c, i, 1] * q
-        if k > 2:
-            a2 += res[c, i, 2] * q
-            a3 += res[c, i, 3] * q
+@_inline
+def _combine(c, x, w, a0, a1, a2, a3, res_k, digital, T, split, frames, delay, ba, aa, br, ar):
+    """Eq. 7 from the modal sums ``a0..a3`` (columns of ``res``) at ``x``: the fractional-delay
+    ``1/x`` terms, the filters and the whole-frame (digital) or pure (analog) delay."""
     if digital:                     # columns [att0, rat0, att1, rat1] or [sum0, sum1]; without a
                                     # fractional delay only the 0-columns (a2, a3 or a1 stay 0)
+        frac = res_k > (2 if split else 1)
+        xinv = _div(1.0 + 0j, x) if frac else 0j
         if split:
-            g_att, g_rat = a0 + a2 / x, a1 + a3 / x
+            g_att, g_rat = a0 + a2 * xinv, a1 + a3 * xinv
         else:
-            g_att, g_rat = a0 + a1 / x, 0j
+            g_att, g_rat = a0 + a1 * xinv, 0j
     else:
         g_att, g_rat = a0, (a1 if split else 0j)
     if split:
@@ -80,6 +83,103 @@ def _loop(c, f, poles, res, digital, T, split, frames, delay, ba, aa, br, ar):
         ph = -w * T * frames[c]
         return L * complex(math.cos(ph), math.sin(ph))
     return L * np.exp(-x * delay[c])
+
+@_jit
+def _loop(c, f, poles, res, digital, T, split, frames, delay, ba, aa, br, ar):
+    """Eq. 7 at one (case, frequency): the modal sums, filters and delay."""
+    w = 2.0 * math.pi * f
+    x = complex(math.cos(w * T), math.sin(w * T)) if digital else complex(0.0, w)
+    k = res.shape[2]
+    a0 = a1 = a2 = a3 = 0j
+    for i in range(poles.shape[1]):
+        q = _div(1.0 + 0j, x - poles[c, i])
+        a0 += res[c, i, 0] * q
+        if k > 1:
+            a1 += res[c, i, 1] * q
+        if k > 2:
+            a2 += res[c, i, 2] * q
+            a3 += res[c, i, 3] * q
+    return _combine(c, x, w, a0, a1, a2, a3, k, digital, T, split, frames, delay, ba, aa, br, ar)
+
+@_jit
+def _grid(poles, res, digital, T, split, frames, delay, ba, aa, br, ar, f):
+    """Eq. 7 on per-case grids ``f [nc, nf]``: frequency-innermost loops (the compiler
+    vectorizes them), ``1/(x - p)`` as ``conj(x - p) / |x - p|^2`` in real arithmetic."""
+    nc, nf = f.shape
+    n, k = res.shape[1], res.shape[2]
+    out = np.empty((nc, nf), np.complex128)
+    xr, xi = np.empty(nf), np.empty(nf)
+    acc = np.empty((8, nf))                  # real, imag of up to 4 residue columns
+    g_att, g_rat = np.empty(nf, np.complex128), np.empty(nf, np.complex128)
+    for c in range(nc):
+        fc = f[c]
+        for m in range(nf):
+            w = 2.0 * math.pi * fc[m]
+            if digital:
+                xr[m], xi[m] = math.cos(w * T), math.sin(w * T)
+            else:
+                xr[m], xi[m] = 0.0, w
+        acc[:] = 0.0
+        a0r, a0i, a1r, a1i = acc[0], acc[1], acc[2], acc[3]
+        a2r, a2i, a3r, a3i = acc[4], acc[5], acc[6], acc[7]
+        for i in range(n):
+            pr, pi = poles[c, i].real, poles[c, i].imag
+            r0r, r0i = res[c, i, 0].real, res[c, i, 0].imag
+            if k == 1:
+                for m in range(nf):
+                    dr, di = xr[m] - pr, xi[m] - pi
+                    s = 1.0 / (dr * dr + di * di)
+                    qr, qi = dr * s, -di * s
+                    a0r[m] += r0r * qr - r0i * qi
+                    a0i[m] += r0r * qi + r0i * qr
+            else:
+                r1r, r1i = res[c, i, 1].real, res[c, i, 1].imag
+                for m in range(nf):
+                    dr, di = xr[m] - pr, xi[m] - pi
+                    s = 1.0 / (dr * dr + di * di)
+                    qr, qi = dr * s, -di * s
+                    a0r[m] += r0r * qr - r0i * qi
+                    a0i[m] += r0r * qi + r0i * qr
+                    a1r[m] += r1r * qr - r1i * qi
+                    a1i[m] += r1r * qi + r1i * qr
+                if k > 2:
+                    r2r, r2i = res[c, i, 2].real, res[c, i, 2].imag
+                    r3r, r3i = res[c, i, 3].real, res[c, i, 3].imag
+                    for m in range(nf):
+                        dr, di = xr[m] - pr, xi[m] - pi
+                        s = 1.0 / (dr * dr + di * di)
+                        qr, qi = dr * s, -di * s
+                        a2r[m] += r2r * qr - r2i * qi
+                        a2i[m] += r2r * qi + r2i * qr
+                        a3r[m] += r3r * qr - r3i * qi
+                        a3i[m] += r3r * qi + r3i * qr
+        # Eq. 7 from the sums, one simple pass per term (as _combine does point by point)
+        frac = digital and k > (2 if split else 1)
+        for m in range(nf):
+            g_att[m] = complex(a0r[m], a0i[m])
+            g_rat[m] = complex(a1r[m], a1i[m]) if split else 0j
+        if frac:                                      # 1/x = conj(x) on the unit circle
+            if split:
+                for m in range(nf):
+                    xc = complex(xr[m], -xi[m])
+                    g_att[m] += complex(a2r[m], a2i[m]) * xc
+                    g_rat[m] += complex(a3r[m], a3i[m]) * xc
+            else:
+                for m in range(nf):
+                    g_att[m] += complex(a1r[m], a1i[m]) * complex(xr[m], -xi[m])
+        if split and ba.shape[0]:
+            for m in range(nf):
+                g_att[m] *= _filter(ba, aa, complex(xr[m], xi[m]))
+        if split and br.shape[0]:
+            for m in range(nf):
+                g_rat[m] *= _filter(br, ar, complex(xr[m], xi[m]))
+        for m in range(nf):
+            if digital:
+                ph = -2.0 * math.pi * fc[m] * T * frames[c]
+                out[c, m] = (g_att[m] + g_rat[m]) * complex(math.cos(ph), math.sin(ph))
+            else:
+                out[c, m] = (g_att[m] + g_rat[m]) * np.exp(complex(0.0, -xi[m] * delay[c]))
+    return out
 
 @_jit
 def _root_value(kind, v):
@@ -209,6 +309,12 @@ def loop_data(poles, res, digital: bool, T: float, split: bool, frames, delay, a
     br, ar = _filter_arrays(rate_filter)
     return (np.ascontiguousarray(poles, complex), np.ascontiguousarray(res, complex), bool(digital), float(T),
             bool(split), np.ascontiguousarray(frames, np.int64), np.ascontiguousarray(delay, float), ba, aa, br, ar)
+
+
+def evaluate_grid_modal(data, f) -> np.ndarray:
+    """The loop on per-case grids ``f [nc, nf]`` -> ``[nc, nf]``, compiled (the reference is
+    ``LoopModel.evaluate_grid_numpy``)."""
+    return _grid(*data, np.ascontiguousarray(np.atleast_2d(f), float))
 
 
 def evaluate_modal(data, case, f) -> np.ndarray:

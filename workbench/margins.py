@@ -109,8 +109,21 @@ def _unwrap(ph: np.ndarray) -> np.ndarray:
 
 
 def continuous_phase_deg(L: np.ndarray) -> np.ndarray:
-    """Unwrapped phase (deg) along the last axis, starting in ``(-270, 90]`` deg."""
-    ph = _unwrap(np.angle(L))
+    """Unwrapped phase (deg) along the last axis, starting in ``(-270, 90]`` deg.
+
+    The phase is the first point's angle plus the running sum of the steps
+    ``angle(L[k+1] conj(L[k]))`` (each in ``(-pi, pi]``: the unwrap of :func:`numpy.unwrap`
+    up to rounding, in three passes instead of a dozen); where a step is undefined (a zero,
+    an underflow or a non-finite value) the angles are unwrapped instead."""
+    L = np.asarray(L)
+    with np.errstate(over="ignore", invalid="ignore"):
+        prod = L[..., 1:] * np.conj(L[..., :-1])
+        a = np.abs(prod)
+    if a.size == 0 or (a.min() > 0.0 and a.max() < np.inf):
+        ph = np.angle(np.concatenate([L[..., :1], prod], axis=-1))
+        np.cumsum(ph, axis=-1, out=ph)
+    else:
+        ph = _unwrap(np.angle(L))
     first = np.degrees(ph[..., :1])
     shift = 360.0 * np.ceil((-270.0 - first) / 360.0 + 1e-12)
     shift = np.where((first > 90.0) | (first <= -270.0), shift, 0.0)
@@ -260,23 +273,26 @@ def _refine_lockstep(evaluate: Evaluator, root_case, root_kind, ta, tb, peak_cas
     return t_root, L_root, g_a, g_b, np.exp(best_t), best_L, L_extra
 
 
-def _group_min(case: np.ndarray, value: np.ndarray, nc: int):
-    """Per case, the minimum of ``value`` and its index (``inf``/``-1`` where a case has none)."""
+def _group_min(case: np.ndarray, value: np.ndarray, freq: np.ndarray, mask: np.ndarray, nc: int):
+    """Per case, the minimum of ``value[mask]`` and the ``freq`` where it occurs
+    (``inf``/``nan`` where a case has none)."""
     out = np.full(nc, np.inf)
-    idx = np.full(nc, -1)
-    if case.size and nc == 1:
-        i = int(np.argmin(value))
-        out[0], idx[0] = value[i], i
-    elif case.size:
-        order = np.lexsort((value, case))
-        c = case[order]
+    at = np.full(nc, np.nan)
+    v = value[mask]
+    if v.size and nc == 1:
+        i = int(np.argmin(v))
+        out[0], at[0] = v[i], freq[mask][i]
+    elif v.size:
+        c = case[mask]
+        order = np.lexsort((v, c))
+        c = c[order]
         first = np.empty(c.size, bool)
         first[0] = True
         np.not_equal(c[1:], c[:-1], out=first[1:])
         sel = order[first]
-        out[c[first]] = value[sel]
-        idx[c[first]] = sel
-    return out, idx
+        out[c[first]] = v[sel]
+        at[c[first]] = freq[mask][sel]
+    return out, at
 
 
 # ------------------------------------------------------------------ crossings
@@ -345,74 +361,89 @@ def find_crossings(frequency_hz: np.ndarray, L: np.ndarray, evaluate: Evaluator 
 
 
 def _find_crossings(f, L, evaluate: Evaluator, *, L_dc=None, L_nyquist=None, nyquist_hz=None,
-                    min_gain_db: float = -100.0, peaks=None, extra=None, ph=None, refine=None):
+                    min_gain_db: float = -100.0, peaks=None, extra=None, ph=None, mag=None, refine=None):
     """:func:`find_crossings` on checked ``[nc, nf]`` arrays; ``peaks = (case, a_hz, b_hz)``
     brackets of mode peaks and ``extra = (case, f_hz)`` points to evaluate are refined
     in the same lockstep (:func:`_refine_lockstep`); ``ph`` is ``continuous_phase_deg(L)``
-    if the caller has it.  -> ``(crossings, f_peak_hz, L_peak, L_extra)``."""
+    and ``mag`` is ``|L|`` if the caller has them.  -> ``(crossings, f_peak_hz, L_peak, L_extra)``."""
     nc, nf = L.shape
     ph = continuous_phase_deg(L) if ph is None else ph
-    logm = np.log(np.abs(L) + 1e-300)
-    t = np.log(f)
-    neg = logm < 0
+    mag = np.abs(L) if mag is None else mag
+    neg = mag < 1.0                                 # log|L| < 0
     g_rows, g_cols = np.nonzero(neg[:, :-1] != neg[:, 1:])
-    im_neg = L.imag < 0
-    left = (L.real[:, :-1] < 0) | (L.real[:, 1:] < 0)
-    p_rows, p_cols = np.nonzero((im_neg[:, :-1] != im_neg[:, 1:]) & left)
+    Lr_, Li_ = L.real, L.imag
+    im_neg = Li_ < 0
+    p_rows, p_cols = np.nonzero((im_neg[:, :-1] != im_neg[:, 1:]) & ((Lr_[:, :-1] < 0) | (Lr_[:, 1:] < 0)))
     rows = np.concatenate([g_rows, p_rows])
     cols = np.concatenate([g_cols, p_cols])
-    kind = np.concatenate([np.zeros(g_rows.size, int), np.ones(p_rows.size, int)])
+    kind = np.repeat(np.array([0, 1]), [g_rows.size, p_rows.size])
     pk = (None, None, None) if peaks is None else peaks
     ex = (None, None) if extra is None else extra
     if refine is None:
         def refine(*args, **kw):
             return _refine_lockstep(evaluate, *args, **kw)
+    fa_hz, fb_hz = f[rows, cols], f[rows, cols + 1]
+    La, Lb = L[rows, cols], L[rows, cols + 1]
     t_root, Lr, fa, fb, f_peak, L_peak, L_extra = refine(
-        rows, kind, t[rows, cols], t[rows, cols + 1], *pk[:3], *ex, L_a=L[rows, cols],
-        L_b=L[rows, cols + 1], peak_t0=pk[3] if len(pk) > 3 else None)
+        rows, kind, np.log(fa_hz), np.log(fb_hz), *pk[:3], *ex, L_a=La, L_b=Lb,
+        peak_t0=pk[3] if len(pk) > 3 else None)
     # A curve that grazes -1 can cross the negative real axis twice (or the unit circle twice)
     # between two grid points: no sign change at the grid ends shows it, but the refined crossing
     # in that interval lies on the other side.  Split such intervals at the crossing and refine.
-    La, Lb = L[rows, cols], L[rows, cols + 1]
-    sa, sb = np.where(kind == 0, np.sign(La.imag), np.sign(logm[rows, cols])), \
-        np.where(kind == 0, np.sign(Lb.imag), np.sign(logm[rows, cols + 1]))
-    sr = np.where(kind == 0, np.sign(Lr.imag), np.sign(np.log(np.abs(Lr) + 1e-300)))
-    graze = np.flatnonzero((sa == sb) & (sr != 0) & (sr != sa) & np.where(kind == 0, Lr.real < 0, True))
+    # The other function's sign: Im L at a gain crossover, log|L| (= sign(|L| - 1)) at a phase crossover.
+    gx = kind == 0
+    sa = np.where(gx, np.sign(La.imag), np.sign(mag[rows, cols] - 1.0))
+    sb = np.where(gx, np.sign(Lb.imag), np.sign(mag[rows, cols + 1] - 1.0))
+    absLr = np.abs(Lr)
+    sr = np.where(gx, np.sign(Lr.imag), np.sign(absLr - 1.0))
+    graze = np.flatnonzero((sa == sb) & (sr != 0) & (sr != sa) & (~gx | (Lr.real < 0)))
     if graze.size:
         r2, c2, k2 = np.tile(rows[graze], 2), np.tile(cols[graze], 2), np.tile(1 - kind[graze], 2)
-        ta2 = np.concatenate([t[rows[graze], cols[graze]], t_root[graze]])
-        tb2 = np.concatenate([t_root[graze], t[rows[graze], cols[graze] + 1]])
+        ta2 = np.concatenate([np.log(fa_hz[graze]), t_root[graze]])
+        tb2 = np.concatenate([t_root[graze], np.log(fb_hz[graze])])
         La2, Lb2 = np.concatenate([La[graze], Lr[graze]]), np.concatenate([Lr[graze], Lb[graze]])
         t2, Lr2, fa2, fb2, *_ = refine(r2, k2, ta2, tb2, L_a=La2, L_b=Lb2)
         rows, cols, kind = np.concatenate([rows, r2]), np.concatenate([cols, c2]), np.concatenate([kind, k2])
         t_root, Lr = np.concatenate([t_root, t2]), np.concatenate([Lr, Lr2])
         fa, fb = np.concatenate([fa, fa2]), np.concatenate([fb, fb2])
+        absLr = np.abs(Lr)
     fr = np.exp(t_root)
     # continuous phase: the grid's unwrapped phase at the left end plus the local change
-    phr = ph[rows, cols] + np.degrees(np.angle(Lr / L[rows, cols]))
-    gdb = 20 * np.log10(np.abs(Lr) + 1e-300)
+    phr = ph[rows, cols] + np.degrees(np.angle(Lr * np.conj(L[rows, cols] if graze.size else La)))
+    gdb = 20 * np.log10(absLr + 1e-300)
     pc = kind == 1
     # a phase crossover must be left of the origin and above the floor (not a loop zero); its
     # continuous phase is snapped onto the critical line it crosses
     keep = ~pc | ((Lr.real < 0) & (gdb > min_gain_db))
     phr = np.where(pc, np.rint((phr + 180.0) / 360.0) * 360.0 - 180.0, phr)
-    fields_ = [rows[keep], kind[keep], fr[keep], gdb[keep], phr[keep], np.sign(fb - fa)[keep],
-               np.zeros(int(keep.sum()), int)]
+    # the fields as the rows of one float table (case, kind, f, gain, phase, direction, endpoint):
+    # a few passes for masking, appending the end points and sorting, whatever their number
+    tab = np.empty((7, rows.size))
+    tab[0], tab[1], tab[2], tab[3], tab[4], tab[6] = rows, kind, fr, gdb, phr, 0.0
+    np.sign(fb - fa, out=tab[5])
+    if not keep.all():
+        tab = tab[:, keep]
     ends = [(Le, where) for Le, where in ((L_dc, 1), (L_nyquist, 2)) if Le is not None]
     if ends:                # both ends in one pass: 0 Hz rows first, then the Nyquist rows
-        Le = np.concatenate([np.asarray(e, complex).reshape(nc) for e, _ in ends])
-        ge = 20 * np.log10(np.abs(Le) + 1e-300)
-        r = np.flatnonzero(np.isfinite(Le) & (Le.real < 0) & (np.abs(Le.imag) <= 1e-9 * np.abs(Le))
-                           & (ge > min_gain_db))
+        Le = np.concatenate([np.asarray(e, complex).reshape(nc) for e, _ in ends]) if len(ends) > 1 else \
+            np.asarray(ends[0][0], complex).reshape(nc)
+        aLe = np.abs(Le)
+        ge = 20 * np.log10(aLe + 1e-300)
+        r = np.flatnonzero((Le.real < 0) & (np.abs(Le.imag) <= 1e-9 * aLe) & (ge > min_gain_db) & (aLe < np.inf))
         if r.size:
-            where = np.repeat([w for _, w in ends], nc)[r]
-            fe = np.repeat([0.0 if w == 1 else float(nyquist_hz) for _, w in ends], nc)[r]
-            rc, col = r % nc, np.where(where == 1, 0, nf - 1)
-            extra_ = [rc, np.ones(r.size, int), fe, ge[r], np.rint((ph[rc, col] + 180.0) / 360.0) * 360.0 - 180.0,
-                      np.sign(L.imag[rc, col]), where]
-            fields_ = [np.concatenate([a, b]) for a, b in zip(fields_, extra_, strict=True)]
-    order = np.lexsort((fields_[2], fields_[0]))
-    return Crossings(*(a[order] for a in fields_)), f_peak, L_peak, L_extra
+            at_dc = (r < nc) if ends[0][1] == 1 else np.zeros(r.size, bool)
+            rc, col = r % nc, np.where(at_dc, 0, nf - 1)
+            ext = np.empty((7, r.size))
+            ext[0], ext[1], ext[3], ext[6] = rc, 1.0, ge[r], np.where(at_dc, 1.0, 2.0)
+            ext[2] = np.where(at_dc, 0.0, 0.0 if at_dc.all() else float(nyquist_hz))
+            ext[4] = np.rint((ph[rc, col] + 180.0) / 360.0) * 360.0 - 180.0
+            ext[5] = np.sign(Li_[rc, col])
+            tab = np.concatenate([tab, ext], axis=1)
+    order = np.lexsort((tab[2], tab[0])) if nc > 1 else np.argsort(tab[2], kind="stable")
+    tab = tab[:, order]
+    ints = tab[[0, 1, 6]].astype(int)
+    fields_ = [ints[0], ints[1], tab[2], tab[3], tab[4], tab[5], ints[2]]
+    return Crossings(*fields_), f_peak, L_peak, L_extra
 
 
 def _interpolating_evaluator(f: np.ndarray, L: np.ndarray) -> Evaluator:
@@ -516,14 +547,15 @@ class BatchMargins:
         p = np.array([self.criteria.for_kind(k)[1] for k in self.modes.kinds])
         return g, p
 
-    def mode_margin(self) -> np.ndarray:
+    def mode_margin(self, required: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """Per mode, its margin minus the required one (>= 0 passes): attenuation
-        below 0 dB for gain-stabilized modes, degrees for phase-stabilized ones."""
-        g, p = self.mode_required()
+        below 0 dB for gain-stabilized modes, degrees for phase-stabilized ones
+        (``required``: :meth:`mode_required`, if the caller has it)."""
+        g, p = self.mode_required() if required is None else required
         return np.where(self.mode_phase_stabilized, self.mode_phase_margin_deg - p,
                         -self.mode_peak_gain_db - g)
 
-    def margin_slack(self) -> dict[str, np.ndarray]:
+    def margin_slack(self, required: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, np.ndarray]:
         """Per classified margin, value minus requirement ``[nc]`` (>= 0 passes)."""
         c = self.criteria
         out = {
@@ -532,7 +564,7 @@ class BatchMargins:
             "rigid_phase_margin": self.rigid_phase_margin_deg - c.rigid_phase_margin_deg,
             "delay_margin": self.delay_margin_s - c.delay_margin_s,
         }
-        mm = self.mode_margin()
+        mm = self.mode_margin(required)
         for k, name in enumerate(self.modes.names):
             out[name] = mm[:, k]
         return out
@@ -554,6 +586,8 @@ def compute_margins(frequency_hz, L, evaluate: Evaluator | None, modes: ModeSet,
     whose peak reaches 0 dB is phase-stabilized (its margin: the smallest distance
     of its gain crossovers to a critical line), otherwise gain-stabilized (margin:
     its peak below 0 dB).
+
+    The grids increase along the last axis.
 
     ``refine``: a drop-in for the lockstep refinement on ``evaluate`` (the arguments of
     :func:`_refine_lockstep` without the evaluator), e.g. the compiled kernel of a modal
@@ -588,11 +622,18 @@ def compute_margins(frequency_hz, L, evaluate: Evaluator | None, modes: ModeSet,
     gr_mode = np.full((nc, nm), np.inf)
     peaks = extra = None
     ph = continuous_phase_deg(L)
+    mag = np.abs(L)
     if nm:
-        mag = np.abs(L)
-        inband = (f[:, None, :] >= lo[:, :, None]) & (f[:, None, :] <= hi[:, :, None])     # [nc, nm, nf]
-        j = np.argmax(np.where(inband, mag[:, None, :], -1.0), axis=-1)                     # [nc, nm]
-        has = inband.any(-1)
+        if nc == 1:     # a sorted grid: each band is a slice
+            i0 = np.searchsorted(f[0], lo[0], side="left").tolist()
+            i1 = np.searchsorted(f[0], hi[0], side="right").tolist()
+            m0 = mag[0]
+            j = np.array([[a + int(np.argmax(m0[a:b])) if b > a else 0 for a, b in zip(i0, i1, strict=True)]])
+            has = np.array([[b > a for a, b in zip(i0, i1, strict=True)]])
+        else:
+            inband = (f[:, None, :] >= lo[:, :, None]) & (f[:, None, :] <= hi[:, :, None])     # [nc, nm, nf]
+            j = np.argmax(np.where(inband, mag[:, None, :], -1.0), axis=-1)                     # [nc, nm]
+            has = inband.any(-1)
         rows = np.repeat(np.arange(nc), nm)
         jj = j.ravel()
         # the neighbouring *distinct* grid points (a grid may repeat a point), inside the band only
@@ -607,7 +648,8 @@ def compute_margins(frequency_hz, L, evaluate: Evaluator | None, modes: ModeSet,
         peaks = (rows, a, b, np.log(np.minimum(np.maximum(f[rows, jj], a), b)))
         extra = (np.concatenate([rows, rows]), np.concatenate(edges))
     cr, fpk, Lpk, L_edges = _find_crossings(f, L, evaluate, L_dc=L_dc, L_nyquist=L_nyquist,
-                                            nyquist_hz=nyquist_hz, peaks=peaks, extra=extra, ph=ph, refine=refine)
+                                            nyquist_hz=nyquist_hz, peaks=peaks, extra=extra, ph=ph, mag=mag,
+                                            refine=refine)
     gainx, phasex = cr.kind == 0, cr.kind == 1
     if nm:
         better = np.abs(Lpk) >= mag[rows, jj]
@@ -625,40 +667,36 @@ def compute_margins(frequency_hz, L, evaluate: Evaluator | None, modes: ModeSet,
         pk_db = np.where(has, 20 * np.log10(np.abs(Lpk) + 1e-300).reshape(nc, nm), -np.inf)
         pk_f = np.where(has, fpk.reshape(nc, nm), np.nan)
         pk_ph = np.where(has, (ph[rows, jj] + np.degrees(np.angle(Lpk / L[rows, jj]))).reshape(nc, nm), np.nan)
-    region, lobe_pm = _assign_regions(cr, nc, lo, hi, pk_f, pk_db, criteria.mode_lobe_factor)
+    pm_all = cr.phase_margin_deg                     # (properties: computed once here)
+    region, lobe_pm = _assign_regions(cr, nc, lo, hi, pk_f, pk_db, criteria.mode_lobe_factor, pm_all)
     cr.region = region
     rigid = region < 0
-    red = phasex & rigid & (cr.gain_db > 0)
-    inc = phasex & rigid & (cr.gain_db <= 0)
-    aero, ia = _group_min(cr.case[red], cr.gain_db[red], nc)
-    rgm, ig = _group_min(cr.case[inc], -cr.gain_db[inc], nc)
-    rpm, ip = _group_min(cr.case[gainx & rigid], cr.phase_margin_deg[gainx & rigid], nc)
-    dm, idm = _group_min(cr.case[gainx], cr.delay_margin_s[gainx], nc)
-
-    def freq_of(idx, mask):
-        fsel = cr.frequency_hz[mask]
-        return np.where(idx >= 0, fsel[np.maximum(idx, 0)] if fsel.size else np.nan, np.nan)
-
+    gain_pos, gain_nonpos = cr.gain_db > 0, cr.gain_db <= 0
+    red = phasex & rigid & gain_pos
+    inc = phasex & rigid & gain_nonpos
+    rig_g = gainx & rigid
+    fr = cr.frequency_hz
+    aero, f_aero = _group_min(cr.case, cr.gain_db, fr, red, nc)
+    rgm, f_rgm = _group_min(cr.case, -cr.gain_db, fr, inc, nc)
+    rpm, f_rpm = _group_min(cr.case, pm_all, fr, rig_g, nc)
+    dm, f_dm = _group_min(cr.case, cr.delay_margin_s, fr, gainx, nc)
     if nm:
         # per (case, mode): the smallest margin of the crossings the mode owns
         owned = region >= 0
-        g = owned & gainx
-        np.fmin.at(pm_mode, (cr.case[g], region[g]), np.abs(cr.phase_margin_deg[g]))
+        for target, mask, value in ((pm_mode, owned & gainx, np.abs(pm_all)), (gi_mode, owned & phasex & gain_nonpos,
+                                    -cr.gain_db), (gr_mode, owned & phasex & gain_pos, cr.gain_db)):
+            if mask.any():
+                np.fmin.at(target, (cr.case[mask], region[mask]), value[mask])
         pm_mode = np.minimum(pm_mode, lobe_pm)
-        g = owned & phasex & (cr.gain_db <= 0)
-        np.fmin.at(gi_mode, (cr.case[g], region[g]), -cr.gain_db[g])
-        g = owned & phasex & (cr.gain_db > 0)
-        np.fmin.at(gr_mode, (cr.case[g], region[g]), cr.gain_db[g])
     incomplete = np.zeros(nc, bool)
     if continuous_time:
         incomplete = np.abs(L[:, -1]) >= 1.0
-    return BatchMargins(
-        nc, cr, modes, criteria, aero, freq_of(ia, red), rgm, freq_of(ig, inc), rpm, freq_of(ip, gainx & rigid),
-        dm, freq_of(idm, gainx), pk_db, pk_f, pk_ph, pm_mode, gi_mode, gr_mode, encirclements_ccw(cr, nc),
-        incomplete)
+    return BatchMargins(nc, cr, modes, criteria, aero, f_aero, rgm, f_rgm, rpm, f_rpm, dm, f_dm, pk_db, pk_f, pk_ph,
+                        pm_mode, gi_mode, gr_mode, encirclements_ccw(cr, nc), incomplete)
 
 
-def _assign_regions(cr: Crossings, nc: int, band_lo, band_hi, pk_f, pk_db, lobe_factor: float) -> np.ndarray:
+def _assign_regions(cr: Crossings, nc: int, band_lo, band_hi, pk_f, pk_db, lobe_factor: float,
+                    phase_margin_deg=None) -> np.ndarray:
     """The mode (index) each crossing belongs to, -1 for the rigid body.
 
     A mode whose peak reaches 0 dB owns its *lobe*: everything between the
@@ -672,35 +710,46 @@ def _assign_regions(cr: Crossings, nc: int, band_lo, band_hi, pk_f, pk_db, lobe_
     if nm == 0 or cr.case.size == 0:
         return region, lobe_pm
     logf = np.log(np.maximum(cr.frequency_hz, 1e-300))
-    lmin, lmax = logf.min() - 1.0, logf.max() + 1.0
-
-    def key(case, lf):      # sorts by (case, frequency): each case in [case, case + 1)
-        return case + (np.minimum(np.maximum(lf, lmin), lmax) - lmin) / (lmax - lmin + 1.0)
     g = cr.kind == 0
-    gkey, gcase, gf, gpm = key(cr.case[g], logf[g]), cr.case[g], cr.frequency_hz[g], cr.phase_margin_deg[g]
-    cases = np.repeat(np.arange(nc), nm).reshape(nc, nm)
-    lo = np.array(band_lo, float)
-    hi = np.array(band_hi, float)
+    gcase, gf = cr.case[g], cr.frequency_hz[g]
+    gpm = (cr.phase_margin_deg if phase_margin_deg is None else phase_margin_deg)[g]
     fp = pk_f
     ok = np.isfinite(fp) & (pk_db >= 0)
-    j = np.searchsorted(gkey, key(cases, np.log(np.where(ok, fp, 1.0))))          # [nc, nm]
+    log_fp = np.log(np.where(np.isfinite(fp), fp, 1.0))
+    cases = np.arange(nc)[:, None]
+    if nc == 1:     # the crossings are sorted by frequency: the peak's place among the gain crossovers
+        j = np.searchsorted(gf, np.where(ok, fp, 1.0))
+    else:           # sort key (case, frequency): each case in [case, case + 1)
+        lmin, lmax = logf.min() - 1.0, logf.max() + 1.0
+
+        def key(case, lf):
+            return case + (np.minimum(np.maximum(lf, lmin), lmax) - lmin) / (lmax - lmin + 1.0)
+        j = np.searchsorted(key(gcase, logf[g]), key(cases, np.where(ok, log_fp, 0.0)))          # [nc, nm]
+    lo = np.array(band_lo, float)
+    hi = np.array(band_hi, float)
+    f_lo_lim, f_hi_lim = fp / lobe_factor, fp * lobe_factor
     if gf.size:
         jb, ja = np.maximum(j - 1, 0), np.minimum(j, gf.size - 1)
         below = (j >= 1) & (gcase[jb] == cases)
         above = (j < gf.size) & (gcase[ja] == cases)
         f_lo = np.where(below, gf[jb], 0.0)
         f_hi = np.where(above, gf[ja], np.inf)
-    else:
-        below = above = np.zeros((nc, nm), bool)
-        f_lo, f_hi = np.zeros((nc, nm)), np.full((nc, nm), np.inf)
-    lo = np.where(ok, np.maximum(f_lo, fp / lobe_factor), lo)
-    hi = np.where(ok, np.minimum(f_hi, fp * lobe_factor), hi)
-    if gf.size:   # the lobe's bracketing gain crossovers set the mode's phase margin
-        pm_lo = np.where(below & (f_lo >= fp / lobe_factor), np.abs(gpm[jb]), np.inf)
-        pm_hi = np.where(above & (f_hi <= fp * lobe_factor), np.abs(gpm[ja]), np.inf)
+        # the lobe's bracketing gain crossovers set the mode's phase margin
+        pm_lo = np.where(below & (f_lo >= f_lo_lim), np.abs(gpm[jb]), np.inf)
+        pm_hi = np.where(above & (f_hi <= f_hi_lim), np.abs(gpm[ja]), np.inf)
         lobe_pm = np.where(ok, np.minimum(pm_lo, pm_hi), np.inf)
-    inside = (cr.frequency_hz[:, None] >= lo[cr.case]) & (cr.frequency_hz[:, None] <= hi[cr.case])
-    dist = np.where(inside, np.abs(logf[:, None] - np.log(np.where(np.isfinite(pk_f), pk_f, 1.0))[cr.case]), np.inf)
+        lo = np.where(ok, np.maximum(f_lo, f_lo_lim), lo)
+        hi = np.where(ok, np.minimum(f_hi, f_hi_lim), hi)
+    else:
+        lo = np.where(ok, f_lo_lim, lo)
+        hi = np.where(ok, f_hi_lim, hi)
+    fc = cr.frequency_hz[:, None]
+    if nc == 1:
+        inside = (fc >= lo) & (fc <= hi)
+        dist = np.where(inside, np.abs(logf[:, None] - log_fp), np.inf)
+    else:
+        inside = (fc >= lo[cr.case]) & (fc <= hi[cr.case])
+        dist = np.where(inside, np.abs(logf[:, None] - log_fp[cr.case]), np.inf)
     best = np.argmin(dist, axis=1)
     return np.where(np.isfinite(dist[np.arange(dist.shape[0]), best]), best, -1), lobe_pm
 
@@ -731,7 +780,7 @@ class MarginResult:
 
     @classmethod
     def from_batch(cls, bm: BatchMargins, i: int) -> MarginResult:
-        cr = bm.crossings.take(bm.crossings.case == i)
+        cr = bm.crossings if bm.nc == 1 else bm.crossings.take(bm.crossings.case == i)
         names = bm.modes.names
         rows = []
         # plain floats, once per array (the properties compute whole arrays)
@@ -746,7 +795,8 @@ class MarginResult:
                 rows.append({"type": "phase_margin", "frequency_hz": freq[k], "value": pm[k], "unit": "deg",
                              "region": region, "phase_deg": phase[k], "delay_margin_s": _num(dm[k])})
         c = bm.criteria
-        slack = bm.margin_slack()
+        greq, preq = bm.mode_required()
+        slack = bm.margin_slack((greq, preq))
 
         def entry(value, freq, unit, required, key):
             return {"value": _num(value), "unit": unit, "frequency_hz": _num(freq), "required": required,
@@ -763,7 +813,6 @@ class MarginResult:
                                   "delay_margin"),
         }
         modes = []
-        greq, preq = bm.mode_required()
         mode_slack = [slack[name][i] for name in names]
         # row i of every per-mode array, as plain floats
         fm, zm, pk, pkf, pkp, pmm, gim, grm = (a[i].tolist() for a in (

@@ -24,13 +24,17 @@ autopilot module adds them exactly (ZOH discretization, modified z-transform).
 
 from __future__ import annotations
 
+import cmath
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg.lapack
 
+from .errors import ValidationError
 from .vehicle import GRAVITY_M_S2, FlightTime
 
-__all__ = ["PlantMatrices", "nominal_parameters", "plant_matrices", "build_state_space", "mode_coordinates"]
+__all__ = ["PlantMatrices", "nominal_parameters", "plant_matrices", "build_state_space", "mode_coordinates",
+           "gyro_poles"]
 
 
 @dataclass(frozen=True)
@@ -70,13 +74,13 @@ def nominal_parameters(ft: FlightTime) -> dict[str, np.ndarray]:
     b = ft.bending
     f = np.asarray
     return {
-        "mass_reduced_kg": f(r.mass_reduced_kg), "inertia_kg_m2": f(r.pitch_inertia_reduced_kg_m2),
-        "axial_accel_m_s2": f(r.axial_accel_m_s2), "velocity_m_s": f(r.velocity_m_s),
-        "thrust_gimballed_N": f(r.thrust_gimballed_N), "thrust_total_N": f(r.thrust_total_N),
-        "normal_force_slope_N_per_rad": f(r.normal_force_slope_N_per_rad), "x_cp_m": f(r.x_cp_m),
-        "x_gimbal_m": f(r.x_gimbal_m),
-        "engine_mass_kg": f(e.mass_kg), "engine_arm_m": f(e.cg_aft_of_gimbal_m),
-        "engine_inertia_kg_m2": f(e.inertia_about_gimbal_kg_m2),
+        "mass_reduced_kg": f(r.mass_reduced_kg, float), "inertia_kg_m2": f(r.pitch_inertia_reduced_kg_m2, float),
+        "axial_accel_m_s2": f(r.axial_accel_m_s2, float), "velocity_m_s": f(r.velocity_m_s, float),
+        "thrust_gimballed_N": f(r.thrust_gimballed_N, float), "thrust_total_N": f(r.thrust_total_N, float),
+        "normal_force_slope_N_per_rad": f(r.normal_force_slope_N_per_rad, float), "x_cp_m": f(r.x_cp_m, float),
+        "x_gimbal_m": f(r.x_gimbal_m, float),
+        "engine_mass_kg": f(e.mass_kg, float), "engine_arm_m": f(e.cg_aft_of_gimbal_m, float),
+        "engine_inertia_kg_m2": f(e.inertia_about_gimbal_kg_m2, float),
         "slosh_mass_kg": f([s.mass_kg for s in ft.slosh], float),
         "slosh_x_m": f([s.x_m for s in ft.slosh], float),
         "slosh_frequency_rad_s": f([s.frequency_rad_s for s in ft.slosh], float),
@@ -104,16 +108,26 @@ def _batch_shape(p: dict) -> tuple[int, ...]:
     return np.broadcast_shapes(*shapes)
 
 
-def plant_matrices(ft: FlightTime, params: dict | None = None) -> PlantMatrices:
+def plant_matrices(ft: FlightTime, params: dict | None = None, rate_blend: dict | None = None) -> PlantMatrices:
     """Assemble the continuous state space (lv_model.md 1.3-1.10), batched.
 
     ``params`` (default :func:`nominal_parameters`) may carry a leading batch
     shape on any entry; the result then has that batch shape.  The structure
     (actuator and sensor models, which sensors, tanks, modes) comes from ``ft``.
+
+    ``rate_blend`` (gyro name -> weight) gives the plant as a blended-rate loop sees it:
+    the gyros of the blend as ONE gyro (states ``gyro_blend``, ``gyro_blend_dot``) driven
+    by the blended rate ``sum_k w_k r_k``, and no others.  All gyros share the
+    ``[sensor_dynamics]``, so the blend of their outputs is exactly that gyro's output;
+    the differences between the gyros, which the blend cannot see, are left out (their
+    poles are :func:`gyro_poles`, one pair per gyro merged away).  Its rate output is then
+    ``rate_blend`` (these weights), with no per-gyro rate outputs.
     """
-    p = nominal_parameters(ft) if params is None else params
-    bs = () if params is None else _batch_shape(p)
-    P = {k: np.asarray(v, float) for k, v in p.items()}
+    if params is None:          # float arrays already
+        P, bs = nominal_parameters(ft), ()
+    else:
+        bs = _batch_shape(params)
+        P = {k: np.asarray(v, float) for k, v in params.items()}
 
     def g(k):  # a scalar parameter broadcast to the batch shape
         return P[k] if P[k].shape == bs else np.broadcast_to(P[k], bs)
@@ -195,7 +209,12 @@ def plant_matrices(ft: FlightTime, params: dict | None = None) -> PlantMatrices:
     Bw[..., ith] = -xcp * la / vel
     Bw[..., ieta] = phcp * (la / vel)[..., None]
 
-    rhs = np.linalg.solve(M, np.concatenate([K, Cd, Bd[..., None], Bdd[..., None], Bw[..., None]], axis=-1))
+    rhs = np.concatenate([K, Cd, Bd[..., None], Bdd[..., None], Bw[..., None]], axis=-1)
+    if bs:
+        rhs = np.linalg.solve(M, rhs)
+    else:                       # one 8 x 8 system: LAPACK directly (numpy's batched wrapper costs more)
+        *_, x, info = scipy.linalg.lapack.dgesv(M, rhs)
+        rhs = x if info == 0 else np.linalg.solve(M, rhs)       # (a singular mass matrix raises there)
     MiK, MiC = rhs[..., :nq], rhs[..., nq:2 * nq]
     Mid, Midd, Miw = rhs[..., 2 * nq], rhs[..., 2 * nq + 1], rhs[..., 2 * nq + 2]
 
@@ -218,10 +237,18 @@ def plant_matrices(ft: FlightTime, params: dict | None = None) -> PlantMatrices:
 
     gyros = [k for k, s in enumerate(sens) if "rate_gyro" in s.kinds]
     atts = [k for k, s in enumerate(sens) if "attitude" in s.kinds]
+    if rate_blend is None:      # one rate channel per gyro, or one for the blend: (name, {sensor: weight})
+        channels = [(sens[k].name, {k: 1.0}) for k in gyros]
+    else:
+        index = {sens[k].name: k for k in gyros}
+        unknown = [g for g in rate_blend if g not in index]
+        if unknown:
+            raise ValidationError(f"plant_matrices: {unknown} are not rate gyros of this vehicle (have {list(index)})")
+        channels = [("blend", {index[g]: float(w) for g, w in rate_blend.items()})]
     sd = ft.sensor_dynamics
     gyro_dyn = sd.rate_gyro_omega_rad_s > 0
     att_lag = sd.attitude_lag_s > 0
-    ng = 2 * len(gyros) if gyro_dyn else 0
+    ng = 2 * len(channels) if gyro_dyn else 0
     nlag = len(atts) if att_lag else 0
     n = 2 * nq + na + ng + nlag
     iq, iqd, iact = slice(0, nq), slice(nq, 2 * nq), slice(2 * nq, 2 * nq + na)
@@ -244,10 +271,15 @@ def plant_matrices(ft: FlightTime, params: dict | None = None) -> PlantMatrices:
         B[..., iqd, 0] = Mid                                       # ideal: delta = delta_c
 
     # ---- sensors: rate r_k = theta' - sum phi'(x_k) eta'; attitude theta - sum phi'(x_a) eta
-    def rate_row(k):
+    def rate_row(weights):      # sum_k w_k r_k of the gyros {k: w_k}
         row = np.zeros(bs + (n,))
-        row[..., nq + ith] = 1.0
-        row[..., nq + ieta] = -slope_s[..., :, k]
+        if len(weights) == 1 and next(iter(weights.values())) == 1.0:
+            row[..., nq + ith] = 1.0
+            row[..., nq + ieta] = -slope_s[..., :, next(iter(weights))]
+        else:
+            w = np.array(list(weights.values()))
+            row[..., nq + ith] = w.sum()
+            row[..., nq + ieta] = -(slope_s[..., :, list(weights)] @ w)
         return row
 
     def att_row(k):
@@ -261,8 +293,8 @@ def plant_matrices(ft: FlightTime, params: dict | None = None) -> PlantMatrices:
     states += ["delta", "delta_dot", "delta_ddot"][:na]
     base = 2 * nq + na
     rate_rows = {}
-    for j, k in enumerate(gyros):
-        r = rate_row(k)
+    for j, (name, weights) in enumerate(channels):
+        r = rate_row(weights)
         if gyro_dyn:
             w, z = sd.rate_gyro_omega_rad_s, sd.rate_gyro_damping_ratio
             i0 = base + 2 * j
@@ -270,10 +302,10 @@ def plant_matrices(ft: FlightTime, params: dict | None = None) -> PlantMatrices:
             A[..., i0 + 1, :] += w * w * r
             A[..., i0 + 1, i0] -= w * w
             A[..., i0 + 1, i0 + 1] -= 2 * z * w
-            states += [f"gyro_{sens[k].name}", f"gyro_{sens[k].name}_dot"]
+            states += [f"gyro_{name}", f"gyro_{name}_dot"]
             r = np.zeros(bs + (n,))
             r[..., i0] = 1.0
-        rate_rows[sens[k].name] = r
+        rate_rows[name] = r
     base += ng
     att_rows = {}
     for j, k in enumerate(atts):
@@ -289,9 +321,14 @@ def plant_matrices(ft: FlightTime, params: dict | None = None) -> PlantMatrices:
 
     # ---- outputs: the loop's two signals, every sensor, then state selectors
     ap = ft.autopilot
-    sensed = [att_rows[ap.attitude_sensor], sum(w * rate_rows[s] for s, w in ap.rate_weights.items()),
-              *att_rows.values(), *rate_rows.values()]
-    outputs = (["theta_meas", "rate_blend"] + [f"theta_{s}" for s in att_rows] + [f"rate_{s}" for s in rate_rows]
+    if rate_blend is None:
+        sensed = [att_rows[ap.attitude_sensor], sum(w * rate_rows[s] for s, w in ap.rate_weights.items()),
+                  *att_rows.values(), *rate_rows.values()]
+        rate_names = [f"rate_{s}" for s in rate_rows]
+    else:
+        sensed = [att_rows[ap.attitude_sensor], rate_rows["blend"], *att_rows.values()]
+        rate_names = []
+    outputs = (["theta_meas", "rate_blend"] + [f"theta_{s}" for s in att_rows] + rate_names
                + ["z", "theta", "z_dot", "theta_dot", "alpha", "delta"] + list(states[2:nq]))
     ns_out = len(sensed)
     C = np.zeros(bs + (len(outputs), n))
@@ -314,6 +351,17 @@ def plant_matrices(ft: FlightTime, params: dict | None = None) -> PlantMatrices:
     return PlantMatrices(A, B, C, D, tuple(states), ("delta_c", "v_w"), tuple(outputs), modes, nq, weights)
 
 
+def gyro_poles(ft: FlightTime) -> np.ndarray:
+    """The two poles (1/s) of the rate-gyro dynamics ``w^2 / (s^2 + 2 z w s + w^2)``
+    (``[sensor_dynamics]``, shared by every gyro); none for ideal gyros."""
+    sd = ft.sensor_dynamics
+    w, z = sd.rate_gyro_omega_rad_s, sd.rate_gyro_damping_ratio
+    if w <= 0:
+        return np.zeros(0, complex)
+    r = w * cmath.sqrt(z * z - 1.0)
+    return np.array([-z * w - r, -z * w + r], complex)
+
+
 def build_state_space(ft: FlightTime):
     """The vehicle at one flight time as a python-control ``StateSpace``
     (continuous) with named states, inputs (``delta_c`` rad, ``v_w`` m/s) and outputs."""
@@ -327,14 +375,19 @@ def build_state_space(ft: FlightTime):
 def mode_coordinates(pm: PlantMatrices, eigvals: np.ndarray, eigvecs: np.ndarray) -> np.ndarray:
     """For each slosh/bending mode of ``pm``, the index of the eigenvalue that is that mode.
 
-    Chooses, among eigenvalues with positive imaginary part, the one whose
+    Chooses, among eigenvalues with positive imaginary part whose eigenvectors move the
+    generalized coordinates (more than 1e-6 of the vector's amplitude), the one whose
     eigenvector puts the largest share of its (mass-weighted) generalized-coordinate
     amplitude into the mode's coordinate.  ``eigvals [..., n]``, ``eigvecs [..., n, n]``
     -> ``[..., n_modes]`` indices.
     """
     nq = pm.nq
-    amp = np.abs(eigvecs[..., :nq, :]) ** 2 * pm.mass_weights[..., :, None]     # [..., nq, n]
+    sq = np.abs(eigvecs[..., :nq, :]) ** 2                                     # [..., nq, n]
+    amp = sq * pm.mass_weights[..., :, None]
     share = amp / np.maximum(amp.sum(-2, keepdims=True), 1e-300)
-    share = np.where((eigvals.imag > 1e-9)[..., None, :], share, -1.0)
+    # only eigenvectors that move the generalized coordinates at all: a sensor or actuator pole's
+    # vector has rounding-level coordinates, whose "shares" are noise (they once won over slosh modes)
+    moves = sq.sum(-2) > 1e-12 * (np.abs(eigvecs) ** 2).sum(-2)
+    share = np.where(((eigvals.imag > 1e-9) & moves)[..., None, :], share, -1.0)
     idx = [pm_index for _, _, pm_index in pm.modes]
     return np.argmax(share[..., idx, :], axis=-1)
