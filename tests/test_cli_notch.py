@@ -57,7 +57,7 @@ def _envelope_file(path, gain_db):
 def test_notch_writes_filters_study_margins_and_figures(data_file, tmp_path, capsys):
     out = tmp_path / "out"
     rc = run_cli(["notch", str(data_file), "-o", str(out), "--sections", "auto", "--max-sections", "2",
-                  "--starts", "1"])
+                  "--extend-to", "0", "--starts", "1"])
     text = capsys.readouterr().out
     assert rc == 0, text
     flt = read_filter(out / "filters" / "q.json")
@@ -133,3 +133,37 @@ def test_notch_variable_weights_reach_the_envelopes_step(tmp_path, capsys):
     assert not (tmp_path / "bad").exists()
     with pytest.raises(SystemExit):                       # --weights and --variable-weights exclude each other
         run_cli(["notch", str(path), "--weights", "1,1,1,1,1", "--variable-weights", "-o", str(tmp_path / "bad")])
+
+
+def test_notch_extend_to_is_validated_and_documented(data_file, tmp_path, capsys):
+    parser = argparse.ArgumentParser(prog="workbench")
+    notch.add_parser(parser.add_subparsers(dest="command"))
+    helptext = parser._subparsers._group_actions[0].choices["notch"].format_help()
+    assert "--extend-to" in helptext and "--max-sections" in helptext
+    for bad in (["--extend-to", "-1"], ["--extend-to", "x"], ["--extend-to", "2.5"]):
+        with pytest.raises(SystemExit) as exc:                       # argparse: one-line error, exit 2
+            run_cli(["notch", str(data_file), "-o", str(tmp_path / "bad"), *bad])
+        assert exc.value.code == 2
+        assert "--extend-to" in capsys.readouterr().err
+    rc = run_cli(["notch", str(data_file), "-o", str(tmp_path / "bad"), "--max-sections", "4", "--extend-to", "3"])
+    assert rc == 2
+    cap = capsys.readouterr()
+    assert "--extend-to" in cap.out + cap.err and ">= --max-sections (4)" in cap.out + cap.err
+    assert not (tmp_path / "bad").exists()
+
+
+def test_notch_extension_reported_in_csv_json_and_output(data_file, tmp_path, capsys):
+    """One mode: studied from N = 1 with a 0 deg threshold (every gain counts), so the path is extended to
+    the cap and flagged, in the table, the CSV, the JSON and the notes."""
+    out = tmp_path / "out"
+    rc = run_cli(["notch", str(data_file), "-o", str(out), "--max-sections", "1", "--extend-to", "2",
+                  "--min-improvement-deg", "0", "--starts", "1", "--no-figures"])
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    assert "continues up to 2" in text and "note: q: N NOT FROZEN" in text
+    rows = (out / "section_study.csv").read_text().splitlines()
+    assert rows[0].endswith(",chosen,capped") and len(rows) == 3 and rows[2].endswith(",1,1")
+    doc = json.loads((out / "section_study.json").read_text())
+    assert doc["capped"] is True and doc["paths"][0]["n_sections_studied"] == 2
+    assert read_filter(out / "filters" / "q.json").metadata["design"]
+    assert json.loads((out / "notch_summary.json").read_text())["paths"][0]["n_sections"] == 2

@@ -41,7 +41,8 @@ def _three_mode_envelope():
 
 def test_study_lag_decreases_toward_the_bode_floor():
     env = _three_mode_envelope()
-    study = section_study([env], 3, NotchSpec(sample_rate_hz=None, n_starts=1), min_improvement_deg=0.1)
+    study = section_study([env], 3, NotchSpec(sample_rate_hz=None, n_starts=1), min_improvement_deg=0.1,
+                          extend_to=0)
     ds = study.designs["q"]
     lags = [d.phase_lag_deg for d in ds]
     assert [d.n_sections for d in ds] == [1, 2, 3]
@@ -82,7 +83,7 @@ def test_designed_filters_meet_the_margins_exact_and_bound():
     g = np.where(band, np.minimum(0.0, -8.0 - lpc), 0.0)
     g[g > -1e-6] = 0.0
     env = PathEnvelope("q", GRID, g)
-    study = section_study([env], 2, NotchSpec(n_starts=1))
+    study = section_study([env], 2, NotchSpec(n_starts=1), extend_to=0)
     design = study.design_at(study.max_sections)
     assert design.feasible, design.paths["q"].message()
     check = verify_margins(data, design.filters, 8.0)
@@ -102,10 +103,133 @@ def test_generic_fighter_two_sections_meet_all_margins(tmp_path):
     path = data_path("generic_fighter_sct.h5")  # shipped with the package
     data = read_sct(path)
     env = weighted_envelopes(EnvelopeProblem.from_sct(data), np.ones(len(data.outputs)))
-    study = section_study(env, 2, NotchSpec(n_starts=1))
+    study = section_study(env, 2, NotchSpec(n_starts=1), extend_to=0)
     design = study.design_at(2)
     assert design.feasible
     check = verify_margins(data, design.filters, 8.0)
     assert check.passed, check.exact.table()
     for ds in study.designs.values():
         assert ds[1].phase_lag_deg <= ds[0].phase_lag_deg + 1e-9
+
+
+# ------------------------------------------------------------------ the study's extension beyond max_sections
+class _FakePool:
+    """Stands in for ``design_pool``: lags from a known curve per path, and a record of the calls (path, N,
+    N of the warm starts) so that the nesting can be checked without running the optimiser."""
+
+    def __init__(self, curves):
+        self.curves, self.calls = curves, []
+
+    def __call__(self, env, n, spec, warm=()):
+        from types import SimpleNamespace
+
+        self.calls.append((env.name, n, sorted(w.n_sections for w in warm)))
+        lag = self.curves[env.name](n)
+        return [SimpleNamespace(name=env.name, n_sections=n, phase_lag_deg=lag, bode_limit_deg=1.0,
+                                excess_lag_deg=lag - 1.0, feasible=True, max_violation_db=-0.01,
+                                violation_frequency_hz=10.0, inactive_sections=0)]
+
+
+def _fake_study(monkeypatch, curves, **kw):
+    import workbench.section_study as ss
+
+    fake = _FakePool(curves)
+    monkeypatch.setattr(ss, "design_pool", fake)
+    monkeypatch.setattr(ss, "digital_floor_deg", lambda env, spec: 1.0)
+    envs = [PathEnvelope(name, GRID, np.zeros(GRID.size)) for name in curves]
+    return section_study(envs, spec=NotchSpec(sample_rate_hz=None), **kw), fake
+
+
+def _gains_curve(gains):
+    """lag(N) = 1 + sum of the gains of the sections after N (the gain of section N + 1 is gains[N - 1])."""
+    return lambda n: 1.0 + float(sum(gains[n - 1:]))
+
+
+def test_extension_continues_a_path_until_the_rule_freezes_and_flags_the_cap(monkeypatch):
+    # a: gains shrink fast, frozen at N = 3 inside N = 1..4 (3 -> 4 gains 0.05): not extended
+    # b: every section up to the 12th gains >= 0.12, the 13th gains 0.05: extended, frozen at N = 12, studied to 13
+    # c: never stops gaining 0.2 per section: extended to the cap, chosen N = the cap, flagged
+    curves = {"a": _gains_curve([2.0, 0.5, 0.05, 0.01] + [0.001] * 30),
+              "b": _gains_curve([1.0] * 3 + [0.12] * 8 + [0.05, 0.01] + [0.0] * 30),
+              "c": lambda n: 10.0 - 0.2 * n}
+    study, fake = _fake_study(monkeypatch, curves, max_sections=4, min_improvement_deg=0.1, extend_to=16)
+    assert study.studied_sections == {"a": 4, "b": 13, "c": 16}
+    assert study.chosen == {"a": 3, "b": 12, "c": 16}
+    assert study.capped == {"a": False, "b": False, "c": True}
+    assert study.extended == {"a": False, "b": True, "c": True}
+    assert study.max_sections == 4 and study.extend_to == 16
+    # nested: each N designed once per path, in order, warm-started from that path's N - 1 design
+    for name, length in study.studied_sections.items():
+        assert [(n, w) for p, n, w in fake.calls if p == name] == \
+            [(n, [n - 1] if n > 1 else []) for n in range(1, length + 1)]
+    # the extension's choice is the rule on the whole (extended) curve
+    for name, ds in study.designs.items():
+        assert study.chosen[name] == choose_sections([d.phase_lag_deg for d in ds], min_improvement_deg=0.1)
+
+    # ragged table: blank cells where a path was not extended, the cap flagged in the header and a footnote
+    table = study.table().splitlines()
+    row5 = next(line for line in table if line.startswith("  5 "))
+    assert len(row5.split()) == 3                                   # N, b, c: a has no N = 5
+    assert "c+" in table[1] and "a+" not in table[1] and "b+" not in table[1]
+    notes = study.notes()
+    assert any(n.startswith("c: N NOT FROZEN") and "extension cap" in n for n in notes)
+    assert any(n.startswith("b: extended beyond N = 4") and "froze N = 12" in n for n in notes)
+    assert not any(n.startswith("a:") for n in notes)
+    # CSV: same columns as before plus 'capped', one row per studied (path, N)
+    lines = study.to_csv().splitlines()
+    cols = lines[0].split(",")
+    assert cols[:12] == ["path", "n_sections", "phase_lag_deg", "bode_limit_deg", "digital_floor_deg",
+                         "excess_lag_deg", "excess_percent", "feasible", "max_violation_db",
+                         "violation_frequency_hz", "inactive_sections", "chosen"] and cols[12] == "capped"
+    assert len(lines) == 1 + 4 + 13 + 16
+    rows = [dict(zip(cols, line.split(","), strict=True)) for line in lines[1:]]
+    assert {r["path"] for r in rows if r["capped"] == "1"} == {"c"}
+    assert [(r["path"], r["n_sections"]) for r in rows if r["chosen"] == "1"] == [("a", "3"), ("b", "12"), ("c", "16")]
+    doc = study.to_dict()
+    assert doc["capped"] is True and doc["extend_to"] == 16 and doc["max_sections"] == 4
+    assert [(p["path"], p["n_sections_studied"], p["chosen_n_sections"], p["capped"]) for p in doc["paths"]] == \
+        [("a", 4, 3, False), ("b", 13, 12, False), ("c", 16, 16, True)]
+    # design_at: every path has N = 1..4; per-path N up to each path's own length; the chosen ones
+    assert {p: d.n_sections for p, d in study.design_at(4).paths.items()} == {"a": 4, "b": 4, "c": 4}
+    assert {p: d.n_sections for p, d in study.design_at().paths.items()} == study.chosen
+    with pytest.raises(ValidationError, match="'a' was studied for N = 1..4"):
+        study.design_at(13)
+
+
+def test_extension_off_and_its_validation(monkeypatch):
+    curves = {"c": lambda n: 10.0 - 0.2 * n}
+    for off in (None, 0, 4):
+        study, fake = _fake_study(monkeypatch, curves, max_sections=4, extend_to=off)
+        assert study.studied_sections == {"c": 4} and len(fake.calls) == 4
+        assert study.capped == {"c": True} and study.extend_to is None      # still gaining: said, not hidden
+        assert "largest N studied" in study.notes()[0]
+    study, _ = _fake_study(monkeypatch, curves, max_sections=1, extend_to=None)
+    assert study.capped == {"c": False}                 # one N: nothing to judge
+    for bad in (3, -1, 2.5, True, "16"):
+        with pytest.raises(ValidationError, match="extend_to"):
+            _fake_study(monkeypatch, curves, max_sections=4, extend_to=bad)
+    with pytest.raises(ValidationError, match="min_improvement_deg"):
+        _fake_study(monkeypatch, curves, max_sections=4, min_improvement_deg=-0.1)
+
+
+@pytest.mark.slow
+def test_extension_with_real_designs_freezes_or_flags_the_cap():
+    """Two analog modes, studied from N = 1 only: the second section pays (about 9 deg), the third about
+    0.2 deg. With a 0.5 deg threshold the rule freezes N = 2 after designing N = 3; the same designs under
+    a 0.1 deg threshold are still gaining at the cap N = 3, and say so."""
+    grid = np.geomspace(0.1, 100.0, 300)
+    known = Filter([notch_section(2 * np.pi * f, 0.02, 2 * np.pi * f, z) for f, z in ((8.0, 0.12), (20.0, 0.08))])
+    g = np.minimum(known.gain_db(grid) + 1.0, 0.0)
+    g[g > -0.05] = 0.0
+    env = PathEnvelope("q", grid, g)
+    study = section_study([env], 1, NotchSpec(sample_rate_hz=None, n_starts=1), min_improvement_deg=0.5,
+                          extend_to=3)
+    lags = [d.phase_lag_deg for d in study.designs["q"]]
+    assert len(lags) == 3 and study.extended == {"q": True}
+    assert lags[0] - lags[1] > 5.0 and 0.1 < lags[1] - lags[2] < 0.5
+    assert all(lag >= env.bode_limit_deg - 0.02 for lag in lags) and all(d.feasible for d in study.designs["q"])
+    assert study.chosen == {"q": 2} and study.capped == {"q": False}
+    assert study.design_at().paths["q"].n_sections == 2
+    strict = type(study)(study.designs, study.spec, 0.1, study.digital_floor_deg, 3, 1)
+    assert strict.chosen == {"q": 3} and strict.capped == {"q": True}
+    assert "N NOT FROZEN" in strict.table() and "extension cap" in strict.notes()[0]

@@ -8,7 +8,12 @@ one more section does not improve the phase lag significantly".  Here:
 * :func:`section_study` designs every path with ``N = 1 ... max_sections``
   sections, NESTED: the ``N`` design starts (among others) from the ``N - 1``
   design plus one section, and is never worse than it (an inactive section is
-  the fallback), so the lag is non-increasing in ``N``;
+  the fallback), so the lag is non-increasing in ``N``.  A path whose rule has
+  not frozen ``N`` by ``max_sections`` (its last section still gains at least
+  ``min_improvement_deg``) is continued alone, ``N + 1, N + 2, ...``, until the
+  rule freezes or ``extend_to`` is reached (the seed's conclusion: "A priori
+  knowledge of the number of filter sections in a sensor path is not
+  required"); a path still gaining at the cap is flagged (:attr:`SectionStudy.capped`);
 * :func:`choose_sections` is the rule: the smallest feasible ``N`` at which one
   more section improves the lag by less than ``min_improvement_deg``, and so does
   every further block of sections on average (robust to plateaus);
@@ -21,6 +26,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -41,7 +47,7 @@ from .notch_design import (
 )
 from .sct_hdf5 import SCTData
 
-__all__ = ["SectionStudy", "section_study", "choose_sections", "MarginCheck", "verify_margins"]
+__all__ = ["SectionStudy", "section_study", "DEFAULT_EXTEND_TO", "choose_sections", "MarginCheck", "verify_margins"]
 
 
 def choose_sections(phase_lag_deg: Sequence[float], feasible: Sequence[bool] | None = None,
@@ -74,22 +80,53 @@ def choose_sections(phase_lag_deg: Sequence[float], feasible: Sequence[bool] | N
 
 @dataclass
 class SectionStudy:
-    """Designs with ``N = 1 ... max_sections`` per path (``designs[path][N - 1]``) and the chosen ``N``."""
+    """Designs per path, ``designs[path][N - 1]`` for ``N = 1 ... len(designs[path])``, and the chosen ``N``.
+
+    The lengths may differ between paths (ragged): every path is studied for
+    ``N = 1 ... max_sections``, and a path whose rule had not frozen ``N`` there
+    was continued up to at most ``extend_to`` sections.
+    """
 
     designs: dict[str, list[PathDesign]]
     spec: NotchSpec
     min_improvement_deg: float = 0.1
     digital_floor_deg: dict[str, float] = field(default_factory=dict)   # per path, see notch_design
+    extend_to: int | None = None       # the extension's cap (None: no extension)
+    base_sections: int | None = None   # N = 1 ... base_sections for every path (None: the shortest path's)
 
     @property
     def max_sections(self) -> int:
-        return max(len(v) for v in self.designs.values())
+        """The ``N`` studied for every path (``1 ... max_sections``); extended paths have more."""
+        return self.base_sections or min(len(v) for v in self.designs.values())
+
+    @property
+    def studied_sections(self) -> dict[str, int]:
+        """Per path the largest ``N`` designed."""
+        return {p: len(ds) for p, ds in self.designs.items()}
+
+    @property
+    def extended(self) -> dict[str, bool]:
+        """Per path: was it continued beyond :attr:`max_sections`?"""
+        base = self.max_sections
+        return {p: len(ds) > base for p, ds in self.designs.items()}
 
     @property
     def chosen(self) -> dict[str, int]:
         """Per path the ``N`` picked by :func:`choose_sections`."""
         return {p: choose_sections([d.phase_lag_deg for d in ds], [d.feasible for d in ds], self.min_improvement_deg)
                 for p, ds in self.designs.items()}
+
+    @property
+    def capped(self) -> dict[str, bool]:
+        """Per path: the rule did NOT freeze ``N`` inside the studied range.
+
+        The chosen ``N`` is then the last one studied only because the study
+        stopped there (one more section still gained at least
+        ``min_improvement_deg``, or the last design is the only feasible one): it
+        is the cap, not the rule's answer.  Never true for a single-``N`` study.
+        """
+        chosen = self.chosen
+        return {p: len(ds) > 1 and chosen[p] == len(ds) for p, ds in self.designs.items()}
 
     def bode_limit_deg(self, path: str) -> float:
         return self.designs[path][0].bode_limit_deg
@@ -106,7 +143,8 @@ class SectionStudy:
         return NotchDesign(out, self.spec)
 
     def rows(self) -> list[dict]:
-        chosen = self.chosen
+        """One row per path and studied ``N``; ``capped`` is the path's :attr:`capped` flag on each of its rows."""
+        chosen, capped = self.chosen, self.capped
         out = []
         for p, ds in self.designs.items():
             for d in ds:
@@ -117,7 +155,8 @@ class SectionStudy:
                             "excess_percent": 100.0 * d.excess_lag_deg / d.bode_limit_deg if d.bode_limit_deg > 0
                             else math.nan, "feasible": d.feasible, "max_violation_db": d.max_violation_db,
                             "violation_frequency_hz": d.violation_frequency_hz,
-                            "inactive_sections": d.inactive_sections, "chosen": d.n_sections == chosen[p]})
+                            "inactive_sections": d.inactive_sections, "chosen": d.n_sections == chosen[p],
+                            "capped": capped[p]})
         return out
 
     def to_csv(self) -> str:
@@ -131,13 +170,47 @@ class SectionStudy:
                         for v in (r[c] for c in cols)])
         return buf.getvalue()
 
+    def to_dict(self) -> dict:
+        """Per path the lags against ``N``, the chosen ``N`` and whether the rule froze it (JSON)."""
+        chosen, capped = self.chosen, self.capped
+
+        def num(x):
+            return None if not math.isfinite(x) else float(x)
+
+        return {"crossover_hz": self.spec.crossover_hz, "min_improvement_deg": self.min_improvement_deg,
+                "max_sections": self.max_sections, "extend_to": self.extend_to,
+                "capped": any(capped.values()),
+                "paths": [{"path": p, "n_sections_studied": len(ds), "extended": len(ds) > self.max_sections,
+                           "chosen_n_sections": chosen[p], "capped": capped[p],
+                           "bode_limit_deg": num(self.bode_limit_deg(p)),
+                           "digital_floor_deg": num(self.digital_floor_deg.get(p, math.nan)),
+                           "phase_lag_deg": [num(d.phase_lag_deg) for d in ds],
+                           "feasible": [bool(d.feasible) for d in ds]} for p, ds in self.designs.items()]}
+
+    def notes(self) -> list[str]:
+        """One line per path that was extended or whose N was not frozen by the rule (the table's footnotes)."""
+        chosen, capped, base = self.chosen, self.capped, self.max_sections
+        out = []
+        for p, ds in self.designs.items():
+            if capped[p]:
+                gain = ds[-2].phase_lag_deg - ds[-1].phase_lag_deg if len(ds) > 1 else math.nan
+                out.append(f"{p}: N NOT FROZEN by the rule: N = {len(ds)} is the "
+                           f"{'extension cap' if len(ds) > base else 'largest N studied'} (the last section still "
+                           f"gains {gain:.3f} deg >= {self.min_improvement_deg:g}); chosen N = {chosen[p]} is the cap")
+            elif len(ds) > base:
+                out.append(f"{p}: extended beyond N = {base} (still gaining there) to N = {len(ds)}; "
+                           f"the rule froze N = {chosen[p]}")
+        return out
+
     def table(self) -> str:
         paths = list(self.designs)
+        capped = self.capped
         lines = [f"Phase lag (deg) at {self.spec.crossover_hz:g} Hz against the number of sections "
-                 f"(* chosen: more sections gain < {self.min_improvement_deg:g} deg each; ! envelope not met)",
-                 f"{'N':>3}" + "".join(f"{p:>11}" for p in paths)]
+                 f"(* chosen: more sections gain < {self.min_improvement_deg:g} deg each; ! envelope not met; "
+                 f"+ N not frozen by the rule: the cap)",
+                 f"{'N':>3}" + "".join(f"{p + ('+' if capped[p] else ''):>11}" for p in paths)]
         chosen = self.chosen
-        for n in range(1, self.max_sections + 1):
+        for n in range(1, max(self.studied_sections.values()) + 1):
             cells = []
             for p in paths:
                 ds = self.designs[p]
@@ -152,44 +225,76 @@ class SectionStudy:
         if self.digital_floor_deg:
             lines.append("dig." + "".join(f"{self.digital_floor_deg.get(p, math.nan):>10.3f} " for p in paths)[1:]
                          + "  (digital floor: the envelope met exactly, digital images below the analog split)")
+        lines += [f"  {note}" for note in self.notes()]
         return "\n".join(lines)
 
     def save(self, out_dir) -> list[Path]:
-        """Write ``section_study.csv`` and ``section_study.txt``."""
+        """Write ``section_study.csv``, ``section_study.json`` and ``section_study.txt``."""
         out = Path(out_dir)
         atomic_write_text(out / "section_study.csv", self.to_csv())
+        atomic_write_text(out / "section_study.json", json.dumps(self.to_dict(), indent=2) + "\n")
         atomic_write_text(out / "section_study.txt", self.table() + "\n")
-        return [out / "section_study.csv", out / "section_study.txt"]
+        return [out / "section_study.csv", out / "section_study.json", out / "section_study.txt"]
+
+
+DEFAULT_EXTEND_TO = 16     # the extension's cap: twice the seed's Fig. 6 range
 
 
 def section_study(envelopes, max_sections: int = 8, spec: NotchSpec | None = None, *,
                   outputs: Sequence[str] | None = None, min_improvement_deg: float = 0.1,
-                  progress=None, beam_width: int = 2) -> SectionStudy:
-    """Design every path with ``N = 1 ... max_sections`` sections, nested (seed 001, Fig. 6).
+                  progress=None, beam_width: int = 2, extend_to: int | None = DEFAULT_EXTEND_TO) -> SectionStudy:
+    """Design every path with ``N = 1 ... max_sections`` sections, nested (seed 001, Fig. 6), extended
+    where the rule has not frozen ``N``.
 
     ``envelopes``: an envelope set (``workbench.envelopes.EnvelopeResult``-like) or a
     list of :class:`PathEnvelope`.  The ``N`` designs start from the best
     ``beam_width`` feasible ``N - 1`` designs (:func:`workbench.notch_design.design_pool`),
-    and the reported one is never worse than the best of them.  ``progress(path,
+    and the reported one is never worse than the best of them.
+
+    Extension (seed 001, III.C: N is "frozen when the addition of one more section
+    does not improve the phase lag significantly", and "A priori knowledge of the
+    number of filter sections ... is not required"): a path whose
+    :func:`choose_sections` picks the last ``N`` studied (one more section still
+    gained ``min_improvement_deg`` or more) is continued alone with ``N + 1,
+    N + 2, ...`` (same beam, warm starts from its best ``N - 1`` designs) until
+    the rule picks an ``N`` below the last one studied, or ``extend_to`` sections
+    are reached; there :attr:`SectionStudy.capped` says the ``N`` was not frozen.
+    ``extend_to`` None, 0 or ``max_sections``: no extension.  ``progress(path,
     design)`` is called after each design (e.g. to print).
     """
     spec = spec or NotchSpec()
-    if not (isinstance(max_sections, int) and max_sections >= 1):
+    if not (isinstance(max_sections, int) and not isinstance(max_sections, bool) and max_sections >= 1):
         raise ValidationError(f"max_sections: must be an integer >= 1, got {max_sections!r}")
+    if extend_to is None or (isinstance(extend_to, int) and not isinstance(extend_to, bool) and extend_to == 0):
+        cap = max_sections
+    elif isinstance(extend_to, int) and not isinstance(extend_to, bool) and extend_to >= max_sections:
+        cap = extend_to
+    else:
+        raise ValidationError(f"extend_to: must be 0/None (no extension) or an integer >= max_sections "
+                              f"({max_sections}), got {extend_to!r}")
     envs: list[PathEnvelope] = list(envelopes) if isinstance(envelopes, (list, tuple)) else \
         path_envelopes(envelopes, spec.crossover_hz, outputs)
+    min_improvement_deg = float(min_improvement_deg)
+    if not (math.isfinite(min_improvement_deg) and min_improvement_deg >= 0):
+        raise ValidationError(f"min_improvement_deg: must be finite and >= 0, got {min_improvement_deg}")
     designs: dict[str, list[PathDesign]] = {}
     for env in envs:
         ds: list[PathDesign] = []
         beam: list[PathDesign] = []
-        for n in range(1, max_sections + 1):
+        n = 0
+        while n < cap:
+            n += 1
+            if n > max_sections and choose_sections([d.phase_lag_deg for d in ds], [d.feasible for d in ds],
+                                                    min_improvement_deg) < len(ds):
+                break                  # frozen: the rule picks an N below the last one studied
             pool = design_pool(env, n, spec, warm=beam)
             ds.append(pool[0])
             beam = [d for d in pool if d.feasible][:beam_width] or pool[:1]
             if progress is not None:
                 progress(env.name, pool[0])
         designs[env.name] = ds
-    return SectionStudy(designs, spec, float(min_improvement_deg), {e.name: digital_floor_deg(e, spec) for e in envs})
+    return SectionStudy(designs, spec, min_improvement_deg, {e.name: digital_floor_deg(e, spec) for e in envs},
+                        cap if cap > max_sections else None, max_sections)
 
 
 @dataclass

@@ -1,7 +1,7 @@
 """``workbench notch``: section-level notch filters for every sensor path (seed 001, III.B-C).
 
-``workbench notch DATA.h5 [--envelopes ENV.h5] [--sections N|auto] [--sample-rate-hz 80]
-[--analog-above-hz 30] [--weights 1,1,1,1,1 | --variable-weights [W1,...]] -o OUT`` designs
+``workbench notch DATA.h5 [--envelopes ENV.h5] [--sections N|auto] [--max-sections 8] [--extend-to 16]
+[--sample-rate-hz 80] [--analog-above-hz 30] [--weights 1,1,1,1,1 | --variable-weights [W1,...]] -o OUT`` designs
 each path's cascade of notch sections against its attenuation envelope (read from
 ``ENV.h5``, or computed from DATA.h5 with constant weights or the seed's variable
 weights, exactly as ``workbench envelopes`` does), runs the number-of-sections study,
@@ -10,7 +10,8 @@ recomputes every margin with the designed filters and writes into ``OUT``
 
 * ``filters/<output>.json`` -- filter JSON per sensor path;
 * ``notch_summary.csv`` / ``.json`` -- per path lag, Bode limit, worst envelope violation;
-* ``section_study.csv`` / ``.txt`` -- lag against N (seed 001 Fig. 6 data);
+* ``section_study.csv`` / ``.json`` / ``.txt`` -- lag against N (seed 001 Fig. 6 data), per path the
+  chosen N and whether the rule froze it (``capped``: it did not, N is the study's cap);
 * ``margins_exact.{json,csv}``, ``margins_bound.{json,csv}`` -- the margin check;
 * ``fig3_filters.png``, ``fig4_sections_<output>.png``, ``fig5_margins.png``, ``fig6_phase_lag.png``;
 * ``envelopes/`` -- the envelopes, when computed here.
@@ -31,8 +32,8 @@ from ..errors import InputFileError
 from ..loops import DEFAULT_REQUIRED_MARGIN_DB
 from ..notch_design import NotchSpec, path_envelopes
 from ..sct_hdf5 import read_sct
-from ..section_study import section_study, verify_margins
-from ._args import positive_int_or_auto
+from ..section_study import DEFAULT_EXTEND_TO, section_study, verify_margins
+from ._args import non_negative_int, positive_int_or_auto
 
 
 def add_parser(sub) -> None:
@@ -48,7 +49,13 @@ def add_parser(sub) -> None:
                    help="attenuation envelopes (workbench envelopes.h5); default: computed from DATA.h5")
     p.add_argument("--sections", type=positive_int_or_auto, default="auto", metavar="N|auto",
                    help="sections per path, or 'auto': study N = 1..--max-sections and apply the rule")
-    p.add_argument("--max-sections", type=int, default=8, metavar="N", help="largest N of the study (default 8)")
+    p.add_argument("--max-sections", type=int, default=8, metavar="N",
+                   help="N = 1..this for every path in the study (default 8, the seed's Fig. 6 range)")
+    p.add_argument("--extend-to", type=non_negative_int, default=None, metavar="N",
+                   help="with --sections auto, a path whose rule has not frozen N by --max-sections (its last "
+                        "section still gains >= --min-improvement-deg) is continued alone up to this many "
+                        "sections; still gaining there, its N is the cap and the output says so (default "
+                        f"{DEFAULT_EXTEND_TO}, or --max-sections if larger; 0 = no extension)")
     p.add_argument("--min-improvement-deg", type=float, default=0.1, metavar="DEG",
                    help="rule: the smallest N after which no further section gains this much or more on average "
                         "(default 0.1 deg)")
@@ -137,6 +144,12 @@ def run(args) -> int:
         raise InputFileError("--max-sections", "", f"must be >= 1, got {args.max_sections}")
     if args.starts < 1:
         raise InputFileError("--starts", "", f"must be >= 1, got {args.starts}")
+    extend_to = max(DEFAULT_EXTEND_TO, args.max_sections) if args.extend_to is None else args.extend_to
+    if 0 < extend_to < args.max_sections:
+        raise InputFileError("--extend-to", "", f"must be 0 (no extension) or >= --max-sections "
+                             f"({args.max_sections}), got {extend_to}")
+    if not (np.isfinite(args.min_improvement_deg) and args.min_improvement_deg >= 0):
+        raise InputFileError("--min-improvement-deg", "", f"must be finite and >= 0, got {args.min_improvement_deg}")
     env_set, computed = _envelopes(args, data)
     spec = NotchSpec(crossover_hz=args.crossover_hz, sample_rate_hz=args.sample_rate_hz or None,
                      analog_above_hz=args.analog_above_hz, n_starts=args.starts)
@@ -148,8 +161,12 @@ def run(args) -> int:
         print(f"  {path}: N = {d.n_sections}: lag {d.phase_lag_deg:.3f} deg (Bode {d.bode_limit_deg:.3f}){flag}",
               flush=True)
 
-    print(f"designing {len(envs)} paths, N = 1..{n_max}")
-    study = section_study(envs, n_max, spec, min_improvement_deg=args.min_improvement_deg, progress=progress)
+    auto = args.sections == "auto"
+    extend = extend_to if auto else 0
+    print(f"designing {len(envs)} paths, N = 1..{n_max}"
+          + (f" (a path still gaining at N = {n_max} continues up to {extend})" if extend > n_max else ""))
+    study = section_study(envs, n_max, spec, min_improvement_deg=args.min_improvement_deg, progress=progress,
+                          extend_to=extend)
     design = study.design_at(None if args.sections == "auto" else args.sections)
     design.source = str(args.envelopes or args.data)
     check = verify_margins(data, design.filters, args.required_db)
@@ -180,5 +197,8 @@ def run(args) -> int:
             print(d.message())
     print()
     print(check.table())
+    if auto:
+        for note in study.notes():
+            print(f"note: {note}")
     print(f"\nwrote {args.output}/ (filters/<output>.json, notch_summary, section_study, margins, figures)")
     return 0 if (design.feasible and check.passed) else 1

@@ -126,19 +126,26 @@ def plot_margins(check: MarginCheck, unfiltered=None) -> Figure:
 
 
 def plot_phase_lag_study(study: SectionStudy) -> Figure:
-    """Fig. 6: lag at the crossover against the number of sections per path, Bode limit dashed."""
+    """Fig. 6: lag at the crossover against the number of sections per path, Bode limit dashed.
+
+    Paths may have been studied to different ``N`` (the study's extension); a
+    path whose ``N`` the rule did not freeze (:attr:`SectionStudy.capped`) says so
+    in the legend, and a dotted line marks the ``N`` studied for every path.
+    """
     fig = Figure(figsize=(7, 4.5), layout="tight")
     ax = fig.subplots()
-    chosen = study.chosen
+    chosen, capped = study.chosen, study.capped
     for i, (name, ds) in enumerate(study.designs.items()):
         n = [d.n_sections for d in ds]
         lag = [d.phase_lag_deg for d in ds]
-        ax.plot(n, lag, "o-", color=f"C{i}", label=name, ms=4)
+        ax.plot(n, lag, "o-", color=f"C{i}", label=name + (" (N not frozen: cap)" if capped[name] else ""), ms=4)
         bad = [k for k, d in enumerate(ds) if not d.feasible]
         if bad:
             ax.plot([n[k] for k in bad], [lag[k] for k in bad], "x", color="k", ms=7)
         ax.axhline(ds[0].bode_limit_deg, color=f"C{i}", ls="--", lw=0.8)
         ax.plot([chosen[name]], [lag[chosen[name] - 1]], "s", mfc="none", color=f"C{i}", ms=10)
+    if any(study.extended.values()):
+        ax.axvline(study.max_sections + 0.5, color="0.5", ls=":", lw=0.8)
     ax.set_xlabel("number of filter sections")
     ax.set_ylabel(f"phase lag at {study.spec.crossover_hz:g} Hz, deg")
     ax.set_title("Lag vs number of sections (dashed: Bode limit of the envelope; square: chosen; x: not met)",
