@@ -196,6 +196,15 @@ def test_extension_continues_a_path_until_the_rule_freezes_and_flags_the_cap(mon
         study.design_at(13)
 
 
+def test_a_lag_below_the_bode_limit_is_flagged(monkeypatch):
+    # the fake designs' Bode limit is 1.0 deg: 'low' drops 0.2 deg under it from N = 3, 'ok' stays within 0.05
+    curves = {"low": lambda n: max(3.0 - n, 0.8), "ok": lambda n: max(3.0 - n, 0.96)}
+    study, _ = _fake_study(monkeypatch, curves, max_sections=4, extend_to=0)
+    notes = study.notes()
+    assert [n.split(":")[0] for n in notes if "BELOW the Bode limit" in n] == ["low"]
+    assert "N = 3, 4" in next(n for n in notes if n.startswith("low:")) and "0.200 deg" in study.table()
+
+
 def test_extension_off_and_its_validation(monkeypatch):
     curves = {"c": lambda n: 10.0 - 0.2 * n}
     for off in (None, 0, 4):

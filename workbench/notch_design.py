@@ -120,7 +120,7 @@ class NotchSpec:
     max_gain_db: float = 0.01
     clearance_db: float = 0.01
     passband_hz: float | None = None
-    passband_ripple_db: float = 0.1
+    passband_ripple_db: float = 0.01
     n_starts: int = 2
     seed: int = 0
     tolerance_db: float = 1e-3

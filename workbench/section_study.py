@@ -47,7 +47,8 @@ from .notch_design import (
 )
 from .sct_hdf5 import SCTData
 
-__all__ = ["SectionStudy", "section_study", "DEFAULT_EXTEND_TO", "choose_sections", "MarginCheck", "verify_margins"]
+__all__ = ["SectionStudy", "section_study", "DEFAULT_EXTEND_TO", "BELOW_BODE_TOLERANCE_DEG", "choose_sections",
+           "MarginCheck", "verify_margins"]
 
 
 def choose_sections(phase_lag_deg: Sequence[float], feasible: Sequence[bool] | None = None,
@@ -200,6 +201,13 @@ class SectionStudy:
             elif len(ds) > base:
                 out.append(f"{p}: extended beyond N = {base} (still gaining there) to N = {len(ds)}; "
                            f"the rule froze N = {chosen[p]}")
+            below = [d for d in ds if d.phase_lag_deg < d.bode_limit_deg - BELOW_BODE_TOLERANCE_DEG]
+            if below:
+                worst = min(below, key=lambda d: d.phase_lag_deg - d.bode_limit_deg)
+                out.append(f"{p}: lag BELOW the Bode limit at N = {', '.join(str(d.n_sections) for d in below)} "
+                           f"(by up to {worst.bode_limit_deg - worst.phase_lag_deg:.3f} deg): phase lead bought "
+                           f"with passband attenuation below the crossover, not a better filter "
+                           f"(see NotchSpec.passband_ripple_db)")
         return out
 
     def table(self) -> str:
@@ -238,6 +246,10 @@ class SectionStudy:
 
 
 DEFAULT_EXTEND_TO = 16     # the extension's cap: twice the seed's Fig. 6 range
+# A lag this far below the envelope's Bode limit is flagged: the limit assumes 0 dB below the
+# structural band, and a design under it is buying lead with passband attenuation
+# (the default 0.01 dB passband ripple is worth about 0.02 deg at most).
+BELOW_BODE_TOLERANCE_DEG = 0.05
 
 
 def section_study(envelopes, max_sections: int = 8, spec: NotchSpec | None = None, *,
