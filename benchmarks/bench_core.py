@@ -60,6 +60,29 @@ def filter_case():
     return err
 
 
+def feedback_scaling():
+    """The closed-loop kernel's cost per frequency against the grid size: flat from grids that
+    fit in L1/L2 to ones that do not means the kernel is bound by its instructions, not memory."""
+    import time
+
+    from workbench._kernels import closed_loop
+
+    rng = np.random.default_rng(0)
+    cells = []
+    for nf in (256, 10_000, 40_000):
+        g = rng.standard_normal((nf, 5, 3)) + 1j * rng.standard_normal((nf, 5, 3))
+        k = 0.1 * (rng.standard_normal((nf, 3, 5)) + 1j * rng.standard_normal((nf, 3, 5)))
+        closed_loop(g, k)
+        times = []
+        for _ in range(max(20, 400_000 // nf)):
+            t0 = time.thread_time()
+            closed_loop(g, k)
+            times.append(time.thread_time() - t0)
+        cells.append(f"{nf:,}: {np.median(times) / nf * 1e9:.0f} ns")
+    print("  closed-loop kernel, CPU time per frequency (5x3 with 3x5) at " + ", ".join(cells))
+
+
 if __name__ == "__main__":
     errs = [feedback_case(), filter_case()]
+    feedback_scaling()
     raise SystemExit(0 if max(errs) <= 1e-10 else 1)
