@@ -53,15 +53,18 @@ def _layout(x, how):
     return x
 
 
+@pytest.mark.parametrize("m,n", [(4, 3), (6, 5)])         # the generated kernel, the blocked one
 @pytest.mark.parametrize("how", ["contiguous", "transposed", "strided"])
-def test_closed_loop_any_layout_and_pivoting(how):
-    """Storage order changes neither the result nor the pivoted re-solve's output placement."""
+def test_closed_loop_any_layout_and_pivoting(how, m, n):
+    """Storage order changes neither the result nor the pivoted output placement."""
     rng = np.random.default_rng(11)
-    nf, m, n = 260, 4, 3
+    nf = 260
     g, k = _random(rng, nf, m, n), _random(rng, nf, n, m)
+    p = np.eye(n, dtype=complex)
+    p[:3, :3] = [[1e-9, 1, 0.5], [1, 2, 0.3], [0.2, 0.1, 1]]
     k[::3] = 0.0
-    k[::3, :, :n] = (np.eye(n) - np.array([[1e-9, 1, 0.5], [1, 2, 0.3], [0.2, 0.1, 1]]))
-    g[::3, :n, :] = np.eye(n)       # I - K G has a 1e-9 leading pivot at every third frequency
+    k[::3, :, :n] = np.eye(n) - p
+    g[::3] = np.eye(m, n)           # I - K G = p: a 1e-9 leading pivot at every third frequency
     ref = _reference(g, k, 1.0)
     out, singular = closed_loop(_layout(g, how), _layout(k, how), 1.0)
     assert singular == 0
@@ -105,3 +108,50 @@ def test_cascade_response_equals_numpy_horner():
     cascade_response(b, a, x, acc)
     ref = 2.0 * np.prod([np.polyval(b[i], x) / np.polyval(a[i], x) for i in range(6)], axis=0)
     np.testing.assert_allclose(acc, ref, rtol=1e-12)
+
+
+def test_generated_kernel_equals_the_blocked_kernel():
+    """The shape-specialized kernel and the blocked one are the same algorithm: equal to rounding."""
+    from workbench import _kernels as kk
+
+    rng = np.random.default_rng(5)
+    for m, n in ((5, 3), (2, 2), (8, 4)):
+        g, k = _random(rng, 300, m, n), 0.5 * _random(rng, 300, n, m)
+        out, singular = closed_loop(g, k, -1.0)          # generated (m n <= 32, n <= 4)
+        assert (m, n) in kk._generated and singular == 0
+        blocked = np.empty_like(out)
+        (gf, gm, _), (kf, km, _), (of, om, _) = kk._rows(g), kk._rows(k), kk._rows(blocked)
+        assert kk._closed_loop_kernel(g, k, gf, kf, of, gm, km, om, -1.0, kk._THRESHOLD) == 0
+        np.testing.assert_allclose(out, blocked, rtol=1e-12, atol=1e-13 * np.abs(blocked).max())
+
+
+def test_generated_kernel_without_a_writable_cache(monkeypatch):
+    """No writable cache folder: the kernel is compiled from memory and still right."""
+    from workbench import _kernels as kk
+
+    monkeypatch.setattr(kk, "_kernel_folder", lambda: None)
+    monkeypatch.setattr(kk, "_generated", {})
+    rng = np.random.default_rng(6)
+    g, k = _random(rng, 50, 3, 2), _random(rng, 50, 2, 3)
+    out, singular = closed_loop(g, k, 1.0)
+    assert singular == 0 and (3, 2) in kk._generated
+    np.testing.assert_allclose(out, _reference(g, k, 1.0), rtol=1e-11)
+
+
+@pytest.mark.slow
+def test_generated_kernel_loads_from_the_disk_cache_in_a_new_process(tmp_path):
+    """The second process finds the first one's compiled kernel (numba's cache must be able to
+    import the generated module by name)."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import numpy as np; from workbench._kernels import closed_loop; "
+            "g = np.ones((10, 3, 2), complex); k = 0.1 * np.ones((10, 2, 3), complex); "
+            "out, s = closed_loop(g, k); print(s, abs(out - g @ np.linalg.inv(np.eye(2) + k @ g)).max() < 1e-12)")
+    env = dict(os.environ, WORKBENCH_KERNEL_DIR=str(tmp_path))
+    for _ in range(2):
+        run = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+        assert run.returncode == 0, run.stderr[-2000:]
+        assert run.stdout.split() == ["0", "True"]
+    assert list(tmp_path.glob("closed_loop_3x2_*.py")) and list(tmp_path.glob("__pycache__/*.nbi"))

@@ -17,11 +17,26 @@ is bounded by ``(1 + 1/threshold)^(n-1)``.  Frequencies that fail the test are
 solved again one by one with partial pivoting.  A zero pivot there means the loop
 matrix is singular and is reported to the caller.
 
+For loops up to ``n = 4`` (and ``m n <= 32``), :func:`closed_loop` uses instead a
+kernel generated for the shape: the same algorithm per frequency as straight-line
+code with every entry in a local variable, pivoting by branches (about 20 % faster;
+see the section below).  Its source is written to ``$WORKBENCH_KERNEL_DIR`` (default
+``~/.cache/stability-workbench/kernels``) so that numba's disk cache keeps the
+compiled code; without a writable folder it is compiled in memory, once per process.
+
 The results equal numpy's batched ``inv`` and matrix products to rounding
-(tests compare them on random and on pivot-requiring matrices).
+(tests compare them on random and on pivot-requiring matrices, and the two kernels
+with each other).
 """
 
 from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import sys
+import tempfile
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -235,6 +250,108 @@ def _closed_loop_kernel(G, K, gf, kf, of, gmap, kmap, omap, s, u):
     return singular
 
 
+# ------------------------------------------------ shape-specialized closed loop
+# For small loops the per-frequency algorithm written out as straight-line code, every
+# matrix entry a local variable (registers), runs about 20 % faster than the blocked
+# kernel above (88 against 107 ns per frequency for 5x3 with 3x5), whose time goes
+# into moving entries between memory buffers.  numba
+# cannot specialize a function on matrix sizes, so the source is generated per (m, n),
+# written to a cache folder and imported from there, so that numba's on-disk cache
+# compiles each shape once per machine (about a second), as it does the kernels above.
+
+_GEN_MAX_ENTRIES = 32      # m * n and n * n at most this: larger loops use the blocked kernel
+_GEN_MAX_N = 4
+_generated: dict = {}
+
+
+def _closed_loop_source(m: int, n: int) -> str:
+    """Python source of ``kern(G, K, s, u2, out) -> n_singular`` for ``G [nf, m, n]``:
+    ``out = G (I - s K G)^-1`` per frequency by LU with threshold pivoting (the diagonal
+    is kept while ``|pivot|^2 >= u2 |largest below|^2``, else that row is exchanged in),
+    as :func:`_closed_loop_kernel` and its pivoted re-solve do together.  A zero
+    column makes the frequency singular: counted, its output garbage."""
+    ind = " " * 8
+    out = ["import numba", "", "",
+           "@numba.njit(cache=True, fastmath={" + ", ".join(map(repr, sorted(_FAST))) + "}, boundscheck=False)",
+           "def kern(G, K, s, u2, out):",
+           "    singular = 0",
+           "    for f in range(G.shape[0]):"]
+    out += [f"{ind}g{j}_{c} = G[f, {j}, {c}]" for j in range(m) for c in range(n)]
+    out += [f"{ind}k{r}_{j} = K[f, {r}, {j}]" for r in range(n) for j in range(m)]
+    for r in range(n):                                       # A = I - s K G
+        for c in range(n):
+            terms = " + ".join(f"k{r}_{j} * g{j}_{c}" for j in range(m))
+            out.append(f"{ind}a{r}_{c} = {'1.0 ' if r == c else '0.0 '}- s * ({terms})")
+    out += [f"{ind}good = True"] + [f"{ind}q{c} = {c}" for c in range(n)]   # row c of P A is row q_c of A
+    for k in range(n):                                       # P A = L U
+        out.append(f"{ind}p2 = a{k}_{k}.real * a{k}_{k}.real + a{k}_{k}.imag * a{k}_{k}.imag")
+        if k < n - 1:
+            out += [f"{ind}best = -1.0", f"{ind}row = {k}"]
+            for r in range(k + 1, n):
+                out += [f"{ind}v = a{r}_{k}.real * a{r}_{k}.real + a{r}_{k}.imag * a{r}_{k}.imag",
+                        f"{ind}if v > best:", f"{ind}    best = v", f"{ind}    row = {r}"]
+            out.append(f"{ind}if p2 < u2 * best:")
+            for r in range(k + 1, n):
+                swap = ", ".join(f"a{k}_{c}, a{r}_{c}" for c in range(n))
+                back = ", ".join(f"a{r}_{c}, a{k}_{c}" for c in range(n))
+                out += [f"{ind}    if row == {r}:", f"{ind}        {swap} = {back}",
+                        f"{ind}        q{k}, q{r} = q{r}, q{k}"]
+            out.append(f"{ind}    p2 = best")
+        out += [f"{ind}good = good and p2 > 0.0", f"{ind}p2 = p2 if p2 > 0.0 else 1.0",
+                f"{ind}d{k} = complex(a{k}_{k}.real / p2, -a{k}_{k}.imag / p2)"]
+        for r in range(k + 1, n):
+            out.append(f"{ind}a{r}_{k} = a{r}_{k} * d{k}")
+            out += [f"{ind}a{r}_{c} = a{r}_{c} - a{r}_{k} * a{k}_{c}" for c in range(k + 1, n)]
+    for r in range(m):                                       # X' L U = G (Y U = G, then X' L = Y)
+        for c in range(n):
+            t = f"g{r}_{c}" + "".join(f" - y{r}_{k} * a{k}_{c}" for k in range(c))
+            out.append(f"{ind}y{r}_{c} = ({t}) * d{c}")
+        for c in range(n - 2, -1, -1):
+            out.append(f"{ind}y{r}_{c} = y{r}_{c}" + "".join(f" - y{r}_{k} * a{k}_{c}" for k in range(c + 1, n)))
+        out += [f"{ind}out[f, {r}, q{c}] = y{r}_{c}" for c in range(n)]     # X = X' P
+    out += [f"{ind}if not good:", f"{ind}    singular += 1", "    return singular", ""]
+    return "\n".join(out)
+
+
+def _kernel_folder() -> Path | None:
+    """Where generated kernels live: ``$WORKBENCH_KERNEL_DIR``, else the user cache folder."""
+    env = os.environ.get("WORKBENCH_KERNEL_DIR")
+    base = Path(env) if env else Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") \
+        / "stability-workbench" / "kernels"
+    try:
+        base.mkdir(parents=True, exist_ok=True)
+        return base if os.access(base, os.W_OK) else None
+    except OSError:
+        return None
+
+
+def _generated_kernel(m: int, n: int):
+    """The compiled shape-specialized kernel for ``m x n`` (generated, cached on disk)."""
+    key = (m, n)
+    if key not in _generated:
+        src = _closed_loop_source(m, n)
+        name = f"closed_loop_{m}x{n}_{hashlib.sha1(src.encode()).hexdigest()[:12]}"
+        folder = _kernel_folder()
+        if folder is None:                  # no writable cache: compile from memory (once per process)
+            ns: dict = {}
+            exec(compile(src.replace("cache=True", "cache=False"), name, "exec"), ns)
+            _generated[key] = ns["kern"]
+        else:
+            path = folder / f"{name}.py"
+            if not path.exists():           # written whole, then moved into place
+                fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
+                with os.fdopen(fd, "w") as fh:
+                    fh.write(src)
+                os.replace(tmp, path)
+            modname = f"workbench_kernels_{name}"
+            spec = importlib.util.spec_from_file_location(modname, path)
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[modname] = module   # numba's cache finds the function's module by name
+            spec.loader.exec_module(module)
+            _generated[key] = module.kern
+    return _generated[key]
+
+
 def _rows(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
     """``x [nf, a, b]`` complex as C-contiguous float rows ``[nf, 2 a b]`` without a copy
     where ``x`` or its matrix transpose is C-contiguous, and the entry map: position
@@ -265,12 +382,15 @@ def closed_loop(g: np.ndarray, k: np.ndarray, sign: float = -1.0) -> tuple[np.nd
     nf, m, n = g.shape
     if nf == 0:
         return np.empty(g.shape, np.complex128), 0
-    gf, gmap, transposed = _rows(g)
-    kf, kmap, _ = _rows(k)
+    transposed = not g.flags.c_contiguous and g.transpose(0, 2, 1).flags.c_contiguous
     if transposed:
         out = np.empty((nf, n, m), np.complex128).transpose(0, 2, 1)
     else:
         out = np.empty((nf, m, n), np.complex128)
+    if m * n <= _GEN_MAX_ENTRIES and n <= _GEN_MAX_N:
+        return out, int(_generated_kernel(m, n)(g, k, float(sign), _THRESHOLD ** 2, out))
+    gf, gmap, _ = _rows(g)
+    kf, kmap, _ = _rows(k)
     of, omap, _ = _rows(out)
     bad = _closed_loop_kernel(g, k, gf, kf, of, gmap, kmap, omap, float(sign), _THRESHOLD)
     return out, int(bad)
