@@ -123,6 +123,9 @@ def test_generated_kernel_equals_the_blocked_kernel():
         (gf, gm, _), (kf, km, _), (of, om, _) = kk._rows(g), kk._rows(k), kk._rows(blocked)
         assert kk._closed_loop_kernel(g, k, gf, kf, of, gm, km, om, -1.0, kk._THRESHOLD) == 0
         np.testing.assert_allclose(out, blocked, rtol=1e-12, atol=1e-13 * np.abs(blocked).max())
+        scalar = np.empty_like(out)          # the pivoting per-frequency kernel alone, on every frequency
+        assert kk._generated[(m, n)].kern(g, k, -1.0, kk._THRESHOLD ** 2, scalar) == 0
+        np.testing.assert_allclose(scalar, blocked, rtol=1e-12, atol=1e-13 * np.abs(blocked).max())
 
 
 def test_generated_kernel_without_a_writable_cache(monkeypatch):

@@ -17,10 +17,12 @@ is bounded by ``(1 + 1/threshold)^(n-1)``.  Frequencies that fail the test are
 solved again one by one with partial pivoting.  A zero pivot there means the loop
 matrix is singular and is reported to the caller.
 
-For loops up to ``n = 4`` (and ``m n <= 32``), :func:`closed_loop` uses instead a
-kernel generated for the shape: the same algorithm per frequency as straight-line
-code with every entry in a local variable, pivoting by branches (about 20 % faster;
-see the section below).  Its source is written to ``$WORKBENCH_KERNEL_DIR`` (default
+For loops up to ``n = 4`` (and ``m n <= 32``), :func:`closed_loop` uses instead
+kernels generated for the shape: the same algorithm per frequency as straight-line
+code with every entry in a local variable, vectorized across the frequencies of a
+block, and a per-frequency variant that pivots by branches for the frequencies that
+need row exchanges (together about 1.5x faster; see the section below).  Their
+source is written to ``$WORKBENCH_KERNEL_DIR`` (default
 ``~/.cache/stability-workbench/kernels``) so that numba's disk cache keeps the
 compiled code; without a writable folder it is compiled in memory, once per process.
 
@@ -37,6 +39,7 @@ import os
 import sys
 import tempfile
 from pathlib import Path
+from types import SimpleNamespace
 
 import numba
 import numpy as np
@@ -252,40 +255,35 @@ def _closed_loop_kernel(G, K, gf, kf, of, gmap, kmap, omap, s, u):
 
 # ------------------------------------------------ shape-specialized closed loop
 # For small loops the per-frequency algorithm written out as straight-line code, every
-# matrix entry a local variable (registers), runs about 20 % faster than the blocked
-# kernel above (88 against 107 ns per frequency for 5x3 with 3x5), whose time goes
-# into moving entries between memory buffers.  numba
+# matrix entry a local variable (a register), and vectorized across the frequencies
+# of a block runs about 1.5x faster than the blocked kernel above (66-72 against
+# 107 ns per frequency for 5x3 with 3x5), whose time goes into the many short loops
+# and buffer traffic of its generic matrix indices.  numba
 # cannot specialize a function on matrix sizes, so the source is generated per (m, n),
 # written to a cache folder and imported from there, so that numba's on-disk cache
 # compiles each shape once per machine (about a second), as it does the kernels above.
 
 _GEN_MAX_ENTRIES = 32      # m * n and n * n at most this: larger loops use the blocked kernel
 _GEN_MAX_N = 4
+_GEN_BLOCK = 64          # frequencies per block of the vectorized generated kernel
 _generated: dict = {}
 
 
-def _closed_loop_source(m: int, n: int) -> str:
-    """Python source of ``kern(G, K, s, u2, out) -> n_singular`` for ``G [nf, m, n]``:
-    ``out = G (I - s K G)^-1`` per frequency by LU with threshold pivoting (the diagonal
-    is kept while ``|pivot|^2 >= u2 |largest below|^2``, else that row is exchanged in),
-    as :func:`_closed_loop_kernel` and its pivoted re-solve do together.  A zero
-    column makes the frequency singular: counted, its output garbage."""
-    ind = " " * 8
-    out = ["import numba", "", "",
-           "@numba.njit(cache=True, fastmath={" + ", ".join(map(repr, sorted(_FAST))) + "}, boundscheck=False)",
-           "def kern(G, K, s, u2, out):",
-           "    singular = 0",
-           "    for f in range(G.shape[0]):"]
-    out += [f"{ind}g{j}_{c} = G[f, {j}, {c}]" for j in range(m) for c in range(n)]
-    out += [f"{ind}k{r}_{j} = K[f, {r}, {j}]" for r in range(n) for j in range(m)]
+def _body(m: int, n: int, ind: str, pivot: bool) -> list[str]:
+    """Straight-line lines from the entries ``g{j}_{c}``, ``k{r}_{j}`` to ``y{r}_{c}``
+    (``X' = G (P A)^-1``, ``A = I - s K G``) and the flag ``good``.  ``pivot``: threshold
+    pivoting by branches, the row order in ``q{c}``; else no exchanges, and ``good`` is
+    also false where a pivot fails the threshold test (``|pivot|^2 >= u2 |below|^2``)."""
+    out = []
     for r in range(n):                                       # A = I - s K G
         for c in range(n):
             terms = " + ".join(f"k{r}_{j} * g{j}_{c}" for j in range(m))
             out.append(f"{ind}a{r}_{c} = {'1.0 ' if r == c else '0.0 '}- s * ({terms})")
-    out += [f"{ind}good = True"] + [f"{ind}q{c} = {c}" for c in range(n)]   # row c of P A is row q_c of A
+    out.append(f"{ind}good = True")
+    out += [f"{ind}q{c} = {c}" for c in range(n)] if pivot else []   # row c of P A is row q_c of A
     for k in range(n):                                       # P A = L U
         out.append(f"{ind}p2 = a{k}_{k}.real * a{k}_{k}.real + a{k}_{k}.imag * a{k}_{k}.imag")
-        if k < n - 1:
+        if pivot and k < n - 1:
             out += [f"{ind}best = -1.0", f"{ind}row = {k}"]
             for r in range(k + 1, n):
                 out += [f"{ind}v = a{r}_{k}.real * a{r}_{k}.real + a{r}_{k}.imag * a{r}_{k}.imag",
@@ -297,7 +295,10 @@ def _closed_loop_source(m: int, n: int) -> str:
                 out += [f"{ind}    if row == {r}:", f"{ind}        {swap} = {back}",
                         f"{ind}        q{k}, q{r} = q{r}, q{k}"]
             out.append(f"{ind}    p2 = best")
-        out += [f"{ind}good = good and p2 > 0.0", f"{ind}p2 = p2 if p2 > 0.0 else 1.0",
+        elif not pivot:
+            out += [f"{ind}good = good & (p2 >= u2 * (a{r}_{k}.real * a{r}_{k}.real + a{r}_{k}.imag * a{r}_{k}.imag))"
+                    for r in range(k + 1, n)]
+        out += [f"{ind}good = good & (p2 > 0.0)", f"{ind}p2 = p2 if p2 > 0.0 else 1.0",
                 f"{ind}d{k} = complex(a{k}_{k}.real / p2, -a{k}_{k}.imag / p2)"]
         for r in range(k + 1, n):
             out.append(f"{ind}a{r}_{k} = a{r}_{k} * d{k}")
@@ -308,8 +309,68 @@ def _closed_loop_source(m: int, n: int) -> str:
             out.append(f"{ind}y{r}_{c} = ({t}) * d{c}")
         for c in range(n - 2, -1, -1):
             out.append(f"{ind}y{r}_{c} = y{r}_{c}" + "".join(f" - y{r}_{k} * a{k}_{c}" for k in range(c + 1, n)))
-        out += [f"{ind}out[f, {r}, q{c}] = y{r}_{c}" for c in range(n)]     # X = X' P
-    out += [f"{ind}if not good:", f"{ind}    singular += 1", "    return singular", ""]
+    return out
+
+
+def _closed_loop_source(m: int, n: int) -> str:
+    """Python source of two kernels for ``G [nf, m, n]``, ``out = G (I - s K G)^-1``:
+
+    * ``kern(G, K, s, u2, out) -> n_singular``: per frequency, LU with threshold
+      pivoting (the diagonal is kept while ``|pivot|^2 >= u2 |largest below|^2``, else
+      that row is exchanged in), as :func:`_closed_loop_kernel` with its pivoted
+      re-solve.  A zero column makes a frequency singular: counted, output garbage.
+    * ``kern_blocks(gf, kf, of, gmap, kmap, omap, s, u2, passed)``: the same without
+      exchanges on blocks of ``_GEN_BLOCK`` frequencies copied to rows (float rows and
+      entry maps as :func:`_closed_loop_kernel`), so that the compiler vectorizes the
+      straight-line body across frequencies; ``passed[f]`` is false where a pivot failed
+      the threshold test (the caller re-solves those with ``kern``).
+    """
+    jit = "@numba.njit(cache=True, fastmath={" + ", ".join(map(repr, sorted(_FAST))) + "}, boundscheck=False)"
+    ind = " " * 8
+    out = ["import numba", "import numpy as np", "", "", jit,
+           "def kern(G, K, s, u2, out):",
+           "    singular = 0",
+           "    for f in range(G.shape[0]):"]
+    out += [f"{ind}g{j}_{c} = G[f, {j}, {c}]" for j in range(m) for c in range(n)]
+    out += [f"{ind}k{r}_{j} = K[f, {r}, {j}]" for r in range(n) for j in range(m)]
+    out += _body(m, n, ind, pivot=True)
+    out += [f"{ind}out[f, {r}, q{c}] = y{r}_{c}" for r in range(m) for c in range(n)]   # X = X' P
+    out += [f"{ind}if not good:", f"{ind}    singular += 1", "    return singular", "", ""]
+    w = 2 * m * n
+    ind = " " * 12
+    out += [jit,
+            "def kern_blocks(gf, kf, of, gmap, kmap, omap, s, u2, passed):",
+            f"    B = {_GEN_BLOCK}",
+            f"    gb = np.empty(({w}, B))",
+            f"    kb = np.empty(({w}, B))",
+            f"    ob = np.empty(({w}, B))",
+            "    for f0 in range(0, gf.shape[0], B):",
+            "        nb = min(B, gf.shape[0] - f0)",
+            "        for b in range(nb):",
+            f"            for p in range({m * n}):",
+            "                e = 2 * gmap[p]",
+            "                gb[e, b] = gf[f0 + b, 2 * p]",
+            "                gb[e + 1, b] = gf[f0 + b, 2 * p + 1]",
+            "                e = 2 * kmap[p]",
+            "                kb[e, b] = kf[f0 + b, 2 * p]",
+            "                kb[e + 1, b] = kf[f0 + b, 2 * p + 1]",
+            "        for b in range(nb):"]
+    out += [f"{ind}g{j}_{c} = complex(gb[{2 * (j * n + c)}, b], gb[{2 * (j * n + c) + 1}, b])"
+            for j in range(m) for c in range(n)]
+    out += [f"{ind}k{r}_{j} = complex(kb[{2 * (r * m + j)}, b], kb[{2 * (r * m + j) + 1}, b])"
+            for r in range(n) for j in range(m)]
+    out += _body(m, n, ind, pivot=False)
+    for r in range(m):
+        for c in range(n):
+            e = 2 * (r * n + c)
+            out += [f"{ind}ob[{e}, b] = y{r}_{c}.real", f"{ind}ob[{e + 1}, b] = y{r}_{c}.imag"]
+    out += [f"{ind}passed[f0 + b] = good",
+            "        for b in range(nb):",
+            f"            for p in range({m * n}):",
+            "                e = 2 * omap[p]",
+            "                of[f0 + b, 2 * p] = ob[e, b]",
+            "                of[f0 + b, 2 * p + 1] = ob[e + 1, b]",
+            ""]
     return "\n".join(out)
 
 
@@ -326,7 +387,8 @@ def _kernel_folder() -> Path | None:
 
 
 def _generated_kernel(m: int, n: int):
-    """The compiled shape-specialized kernel for ``m x n`` (generated, cached on disk)."""
+    """The compiled shape-specialized kernels ``kern``, ``kern_blocks`` for ``m x n``
+    (:func:`_closed_loop_source`; generated, cached on disk)."""
     key = (m, n)
     if key not in _generated:
         src = _closed_loop_source(m, n)
@@ -335,7 +397,7 @@ def _generated_kernel(m: int, n: int):
         if folder is None:                  # no writable cache: compile from memory (once per process)
             ns: dict = {}
             exec(compile(src.replace("cache=True", "cache=False"), name, "exec"), ns)
-            _generated[key] = ns["kern"]
+            _generated[key] = SimpleNamespace(kern=ns["kern"], kern_blocks=ns["kern_blocks"])
         else:
             path = folder / f"{name}.py"
             if not path.exists():           # written whole, then moved into place
@@ -348,7 +410,7 @@ def _generated_kernel(m: int, n: int):
             module = importlib.util.module_from_spec(spec)
             sys.modules[modname] = module   # numba's cache finds the function's module by name
             spec.loader.exec_module(module)
-            _generated[key] = module.kern
+            _generated[key] = module
     return _generated[key]
 
 
@@ -388,7 +450,17 @@ def closed_loop(g: np.ndarray, k: np.ndarray, sign: float = -1.0) -> tuple[np.nd
     else:
         out = np.empty((nf, m, n), np.complex128)
     if m * n <= _GEN_MAX_ENTRIES and n <= _GEN_MAX_N:
-        return out, int(_generated_kernel(m, n)(g, k, float(sign), _THRESHOLD ** 2, out))
+        mod = _generated_kernel(m, n)
+        (gf, gmap, _), (kf, kmap, _), (of, omap, _) = _rows(g), _rows(k), _rows(out)
+        good = np.empty(nf, np.bool_)
+        mod.kern_blocks(gf, kf, of, gmap, kmap, omap, float(sign), _THRESHOLD ** 2, good)
+        bad = np.flatnonzero(~good)
+        if not bad.size:
+            return out, 0
+        sub = np.empty((bad.size, m, n), np.complex128)     # the pivot-needing frequencies, with exchanges
+        singular = mod.kern(g[bad], k[bad], float(sign), _THRESHOLD ** 2, sub)
+        out[bad] = sub
+        return out, int(singular)
     gf, gmap, _ = _rows(g)
     kf, kmap, _ = _rows(k)
     of, omap, _ = _rows(out)
