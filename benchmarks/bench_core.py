@@ -60,29 +60,36 @@ def filter_case():
     return err
 
 
-def feedback_scaling():
-    """The closed-loop kernel's cost per frequency against the grid size: flat from grids that
-    fit in L1/L2 to ones that do not means the kernel is bound by its instructions, not memory."""
+def feedback_kernels():
+    """CPU time per frequency of the closed-loop code paths on the benchmark's loop: the blocked
+    generic kernel, the generated per-frequency kernel with pivoting, and what ``closed_loop``
+    runs (the generated vectorized kernel, plus the pivoting one where a pivot needs it)."""
     import time
 
-    from workbench._kernels import closed_loop
+    from workbench import _kernels as kk
 
-    rng = np.random.default_rng(0)
-    cells = []
-    for nf in (256, 10_000, 40_000):
-        g = rng.standard_normal((nf, 5, 3)) + 1j * rng.standard_normal((nf, 5, 3))
-        k = 0.1 * (rng.standard_normal((nf, 3, 5)) + 1j * rng.standard_normal((nf, 3, 5)))
-        closed_loop(g, k)
-        times = []
-        for _ in range(max(20, 400_000 // nf)):
+    np.random.seed(3)
+    f = np.geomspace(0.1, 100.0, 10_000)
+    g = FrequencyResponse.from_control(control.rss(20, 5, 3), f).data
+    k = FrequencyResponse.from_control(control.rss(6, 3, 5), f).data
+    out = np.empty(g.shape, complex)
+    (gf, gm, _), (kf, km, _), (of, om, _) = kk._rows(g), kk._rows(k), kk._rows(out)
+    kk.closed_loop(g, k)
+    gen = kk._generated[(5, 3)]
+    paths = {"blocked": lambda: kk._closed_loop_kernel(g, k, gf, kf, of, gm, km, om, -1.0, kk._THRESHOLD),
+             "generated, pivoting": lambda: gen.kern(g, k, -1.0, kk._THRESHOLD ** 2, out),
+             "closed_loop": lambda: kk.closed_loop(g, k)}
+    times = {name: [] for name in paths}
+    for _ in range(100):
+        for name, fn in paths.items():
             t0 = time.thread_time()
-            closed_loop(g, k)
-            times.append(time.thread_time() - t0)
-        cells.append(f"{nf:,}: {np.median(times) / nf * 1e9:.0f} ns")
-    print("  closed-loop kernel, CPU time per frequency (5x3 with 3x5) at " + ", ".join(cells))
+            fn()
+            times[name].append(time.thread_time() - t0)
+    print("  CPU time per frequency: " + ", ".join(f"{name} {np.median(t) / f.size * 1e9:.0f} ns"
+                                                  for name, t in times.items()))
 
 
 if __name__ == "__main__":
     errs = [feedback_case(), filter_case()]
-    feedback_scaling()
+    feedback_kernels()
     raise SystemExit(0 if max(errs) <= 1e-10 else 1)
