@@ -21,7 +21,7 @@ For loops up to ``n = 4`` (and ``m n <= 32``), :func:`closed_loop` uses instead
 kernels generated for the shape: the same algorithm per frequency as straight-line
 code with every entry in a local variable, vectorized across the frequencies of a
 block, and a per-frequency variant that pivots by branches for the frequencies that
-need row exchanges (together about 1.5x faster; see the section below).  Their
+need row exchanges (together about 1.4x faster; see the section below).  Their
 source is written to ``$WORKBENCH_KERNEL_DIR`` (default
 ``~/.cache/stability-workbench/kernels``) so that numba's disk cache keeps the
 compiled code; without a writable folder it is compiled in memory, once per process.
@@ -255,13 +255,13 @@ def _closed_loop_kernel(G, K, gf, kf, of, gmap, kmap, omap, s, u):
 
 # ------------------------------------------------ shape-specialized closed loop
 # For small loops the per-frequency algorithm written out as straight-line code, every
-# matrix entry a local variable (a register), and vectorized across the frequencies
-# of a block runs about 1.5x faster than the blocked kernel above (66-72 against
-# 107 ns per frequency for 5x3 with 3x5), whose time goes into the many short loops
-# and buffer traffic of its generic matrix indices.  numba
-# cannot specialize a function on matrix sizes, so the source is generated per (m, n),
-# written to a cache folder and imported from there, so that numba's on-disk cache
-# compiles each shape once per machine (about a second), as it does the kernels above.
+# matrix entry a local variable (a register), and vectorized across the frequencies of
+# a block runs about 1.4x faster than the blocked kernel above (76-81 against 105-115
+# ns per frequency on bench_core's 5x3 with 3x5), whose time goes into the short loops
+# and buffer traffic of its generic matrix indices.  numba cannot specialize a function
+# on matrix sizes, so the source is generated per (m, n), written to a cache folder and
+# imported from there, so that numba's on-disk cache compiles each shape once per
+# machine (a second or two), as it does the kernels above.
 
 _GEN_MAX_ENTRIES = 32      # m * n and n * n at most this: larger loops use the blocked kernel
 _GEN_MAX_N = 4
