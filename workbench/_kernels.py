@@ -263,7 +263,7 @@ def _closed_loop_kernel(G, K, gf, kf, of, gmap, kmap, omap, s, u):
 # imported from there, so that numba's on-disk cache compiles each shape once per
 # machine (a second or two), as it does the kernels above.
 
-_GEN_MAX_ENTRIES = 32      # m * n and n * n at most this: larger loops use the blocked kernel
+_GEN_MAX_ENTRIES = 32      # m * n at most this (and n <= _GEN_MAX_N): larger loops use the blocked kernel
 _GEN_MAX_N = 4
 _GEN_BLOCK = 64          # frequencies per block of the vectorized generated kernel
 _generated: dict = {}
@@ -444,14 +444,14 @@ def closed_loop(g: np.ndarray, k: np.ndarray, sign: float = -1.0) -> tuple[np.nd
     nf, m, n = g.shape
     if nf == 0:
         return np.empty(g.shape, np.complex128), 0
-    transposed = not g.flags.c_contiguous and g.transpose(0, 2, 1).flags.c_contiguous
+    (gf, gmap, transposed), (kf, kmap, _) = _rows(g), _rows(k)
     if transposed:
         out = np.empty((nf, n, m), np.complex128).transpose(0, 2, 1)
     else:
         out = np.empty((nf, m, n), np.complex128)
+    of, omap, _ = _rows(out)
     if m * n <= _GEN_MAX_ENTRIES and n <= _GEN_MAX_N:
         mod = _generated_kernel(m, n)
-        (gf, gmap, _), (kf, kmap, _), (of, omap, _) = _rows(g), _rows(k), _rows(out)
         good = np.empty(nf, np.bool_)
         mod.kern_blocks(gf, kf, of, gmap, kmap, omap, float(sign), _THRESHOLD ** 2, good)
         bad = np.flatnonzero(~good)
@@ -461,9 +461,6 @@ def closed_loop(g: np.ndarray, k: np.ndarray, sign: float = -1.0) -> tuple[np.nd
         singular = mod.kern(g[bad], k[bad], float(sign), _THRESHOLD ** 2, sub)
         out[bad] = sub
         return out, int(singular)
-    gf, gmap, _ = _rows(g)
-    kf, kmap, _ = _rows(k)
-    of, omap, _ = _rows(out)
     bad = _closed_loop_kernel(g, k, gf, kf, of, gmap, kmap, omap, float(sign), _THRESHOLD)
     return out, int(bad)
 
