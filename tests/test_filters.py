@@ -124,3 +124,18 @@ def test_section_validation():
         Section([1], [1], "z")
     with pytest.raises(ValidationError, match="finite"):
         Section([np.inf], [1], "s")
+
+
+def test_filter_pickles_with_its_sections_name_and_metadata():
+    """Value types cross process boundaries (multiprocessing pools, saved notebook state)."""
+    import pickle
+
+    flt = Filter([notch_section(60.0, 0.05, 60.0, 0.5), Section([1.0, 0.5], [1.0, -0.3], "z", 0.0125)],
+                 name="q", metadata={"design": {"n": 2}})
+    back = pickle.loads(pickle.dumps(flt))
+    f = np.geomspace(0.1, 39.0, 50)
+    assert back.name == "q" and back.metadata == flt.metadata
+    assert [s.domain for s in back.sections] == ["s", "z"]
+    np.testing.assert_array_equal(back.response(f), flt.response(f))
+    with pytest.raises(AttributeError):
+        back.name = "other"

@@ -193,6 +193,10 @@ class Filter:
     def __setattr__(self, key, value):
         raise AttributeError("Filter is immutable")
 
+    def __reduce__(self):
+        # pickle (multiprocessing, notebooks) rebuilds through __init__: the slots cannot be set
+        return (Filter, (self.sections, self.name, self.metadata))
+
     def __repr__(self):
         kinds = ", ".join(f"{s.domain}{s.order}" for s in self.sections)
         return f"Filter({self.name!r}, sections=[{kinds}])"
