@@ -150,6 +150,22 @@ def test_notch_extend_to_is_validated_and_documented(data_file, tmp_path, capsys
     cap = capsys.readouterr()
     assert "--extend-to" in cap.out + cap.err and ">= --max-sections (4)" in cap.out + cap.err
     assert not (tmp_path / "bad").exists()
+    assert "--lag-budget" in helptext
+    for bad in ("5", "x,1", "15,nan", "-1,0.5", "1,2,3"):
+        rc = run_cli(["notch", str(data_file), "-o", str(tmp_path / "bad"), f"--lag-budget={bad}"])
+        assert rc == 2
+        err = capsys.readouterr().err
+        assert "--lag-budget" in err and repr(bad) in err and len(err.strip().splitlines()) == 1
+        assert not (tmp_path / "bad").exists()
+
+
+def test_notch_lag_budget_off_is_the_rule_alone(data_file, tmp_path, capsys):
+    out = tmp_path / "out"
+    rc = run_cli(["notch", str(data_file), "-o", str(out), "--max-sections", "1", "--extend-to", "0",
+                  "--lag-budget", "off", "--starts", "1", "--no-figures"])
+    assert rc == 0, capsys.readouterr().out
+    doc = json.loads((out / "section_study.json").read_text())
+    assert doc["lag_budget"] is None and doc["paths"][0]["acceptable_lag_deg"] is None
 
 
 def test_notch_extension_reported_in_csv_json_and_output(data_file, tmp_path, capsys):
@@ -162,8 +178,11 @@ def test_notch_extension_reported_in_csv_json_and_output(data_file, tmp_path, ca
     assert rc == 0, text
     assert "continues up to 2" in text and "note: q: N NOT FROZEN" in text
     rows = (out / "section_study.csv").read_text().splitlines()
-    assert rows[0].endswith(",chosen,capped") and len(rows) == 3 and rows[2].endswith(",1,1")
+    assert rows[0].endswith(",chosen,capped,acceptable_lag_deg") and len(rows) == 3
+    assert rows[2].rsplit(",", 1)[0].endswith(",1,1")
     doc = json.loads((out / "section_study.json").read_text())
     assert doc["capped"] is True and doc["paths"][0]["n_sections_studied"] == 2
+    assert doc["lag_budget"] == {"excess_percent": 15.0, "excess_deg": 0.5}            # the default budget
+    assert doc["paths"][0]["acceptable_lag_deg"] == pytest.approx(doc["paths"][0]["bode_limit_deg"] + 0.5)
     assert read_filter(out / "filters" / "q.json").metadata["design"]
     assert json.loads((out / "notch_summary.json").read_text())["paths"][0]["n_sections"] == 2

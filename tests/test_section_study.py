@@ -9,7 +9,7 @@ from workbench.loops import check_gain_stabilization
 from workbench.notch_design import NotchSpec, PathEnvelope
 from workbench.resources import data_path
 from workbench.sct_hdf5 import SCTData
-from workbench.section_study import choose_sections, section_study, verify_margins
+from workbench.section_study import LagBudget, choose_sections, section_study, verify_margins
 
 GRID = np.geomspace(0.1, 100.0, 700)
 
@@ -242,3 +242,56 @@ def test_extension_with_real_designs_freezes_or_flags_the_cap():
     strict = type(study)(study.designs, study.spec, 0.1, study.digital_floor_deg, 3, 1)
     assert strict.chosen == {"q": 3} and strict.capped == {"q": True}
     assert "N NOT FROZEN" in strict.table() and "extension cap" in strict.notes()[0]
+
+
+# ---------------------------------------------------------- the lag budget (seed 001: "an acceptable phase lag")
+def test_choose_sections_with_an_acceptable_lag():
+    lags = [10.0, 5.0, 4.95, 4.90, 4.85, 4.80]          # settles at N = 2: 0.05 deg per section after it
+    assert choose_sections(lags, min_improvement_deg=0.1) == 2
+    assert choose_sections(lags, min_improvement_deg=0.1, acceptable_deg=100.0) == 2     # every N acceptable
+    assert choose_sections(lags, min_improvement_deg=0.1, acceptable_deg=4.86) == 5      # first settled within
+    assert choose_sections(lags, min_improvement_deg=0.1, acceptable_deg=4.80) == 6      # within only at the end
+    assert choose_sections(lags, min_improvement_deg=0.1, acceptable_deg=4.0) == 2       # never: the rule alone
+    # within the budget but the next section still pays: not there yet
+    assert choose_sections([10.0, 4.0, 3.0, 2.95], min_improvement_deg=0.1, acceptable_deg=4.5) == 3
+    # an infeasible design does not count as within
+    assert choose_sections(lags, [True] * 4 + [False, True], 0.1, acceptable_deg=4.86) == 6
+    with pytest.raises(ValidationError, match="acceptable_deg"):
+        choose_sections(lags, acceptable_deg=float("nan"))
+
+
+def test_lag_budget_values_and_validation():
+    b = LagBudget()
+    assert (b.excess_percent, b.excess_deg) == (15.0, 0.5)
+    assert b.acceptable_deg(4.0) == pytest.approx(4.6)                     # 15 % is more than 0.5 deg
+    assert b.acceptable_deg(2.404) == pytest.approx(2.904)                 # 0.5 deg is more than 15 %
+    assert LagBudget(0.0, 0.0).acceptable_deg(1.0) == 1.0
+    for bad in ({"excess_percent": -1.0}, {"excess_deg": float("nan")}, {"excess_deg": True}, {"excess_percent": "5"}):
+        with pytest.raises(ValidationError, match="lag budget"):
+            LagBudget(**bad)
+
+
+def test_a_path_outside_its_lag_budget_is_extended_until_within_and_settled(monkeypatch):
+    # fake Bode limit 1.0 deg, so the default budget is 1.5 deg
+    # d: 0.06 deg per section from N = 4 (the rule alone freezes N = 4 at 1.60 deg); within the budget at N = 6
+    # e: flat at 2.0 deg from N = 8, never within: extended to the cap, N by the rule alone, said in a note
+    curves = {"d": _gains_curve([1.0] * 3 + [0.06] * 10 + [0.0] * 30),
+              "e": lambda n: 1.0 + _gains_curve([1.0] * 3 + [0.06] * 5 + [0.0] * 30)(n)}
+    alone, _ = _fake_study(monkeypatch, curves, max_sections=4, extend_to=16, lag_budget=None)
+    assert alone.chosen == {"d": 4, "e": 4} and alone.studied_sections == {"d": 5, "e": 5}
+    assert alone.budget_met == {} and alone.to_dict()["lag_budget"] is None
+    study, _ = _fake_study(monkeypatch, curves, max_sections=4, extend_to=16)
+    assert study.studied_sections == {"d": 7, "e": 16}
+    assert study.chosen == {"d": 6, "e": 4} and study.capped == {"d": False, "e": False}
+    assert study.budget_met == {"d": True, "e": False}
+    assert study.acceptable_deg == {"d": pytest.approx(1.5), "e": pytest.approx(1.5)}
+    note = next(n for n in study.notes() if n.startswith("e: lag budget NOT reached"))
+    assert "within 1.500 deg (best 2.000)" in note and "N = 4 by the rule alone" in note
+    assert not any(n.startswith("d: lag budget") for n in study.notes())
+    assert "bud." in study.table() and "within the lag budget" in study.table().splitlines()[0]
+    doc = study.to_dict()
+    assert doc["lag_budget"] == {"excess_percent": 15.0, "excess_deg": 0.5}
+    assert [(p["path"], p["chosen_n_sections"], p["lag_budget_met"]) for p in doc["paths"]] == \
+        [("d", 6, True), ("e", 4, False)]
+    cols = study.to_csv().splitlines()[0].split(",")
+    assert cols[12:] == ["capped", "acceptable_lag_deg"]                    # appended: earlier columns unchanged

@@ -14,9 +14,14 @@ one more section does not improve the phase lag significantly".  Here:
   rule freezes or ``extend_to`` is reached (the seed's conclusion: "A priori
   knowledge of the number of filter sections in a sensor path is not
   required"); a path still gaining at the cap is flagged (:attr:`SectionStudy.capped`);
-* :func:`choose_sections` is the rule: the smallest feasible ``N`` at which one
-  more section improves the lag by less than ``min_improvement_deg``, and so does
-  every further block of sections on average (robust to plateaus);
+* :func:`choose_sections` is the rule: the smallest feasible ``N`` within the
+  acceptable lag (:class:`LagBudget`: the Bode limit plus max(15 %, 0.5 deg), the
+  seed's "tradeoff ... between the computational load and an acceptable phase
+  lag") at which one more section improves the lag by less than
+  ``min_improvement_deg``, and so does every further block of sections on
+  average (robust to plateaus); a path not yet within the budget is extended
+  (up to ``extend_to``) and, if it never gets there, N is where sections stop
+  paying, with a note;
 * :func:`verify_margins` recomputes every sensor and actuator margin with the
   designed filters in the sensor paths (seed 001, Fig. 5), exact from complex
   data and with the n-loop magnitude bound (Eqs. 1-2), via :mod:`workbench.loops`.
@@ -47,23 +52,62 @@ from .notch_design import (
 )
 from .sct_hdf5 import SCTData
 
-__all__ = ["SectionStudy", "section_study", "DEFAULT_EXTEND_TO", "BELOW_BODE_TOLERANCE_DEG", "choose_sections",
-           "MarginCheck", "verify_margins"]
+__all__ = ["LagBudget", "SectionStudy", "section_study", "DEFAULT_EXTEND_TO", "BELOW_BODE_TOLERANCE_DEG",
+           "choose_sections", "MarginCheck", "verify_margins"]
+
+
+@dataclass(frozen=True)
+class LagBudget:
+    """The acceptable lag at the crossover: the Bode limit plus ``max(excess_percent % of it, excess_deg)``.
+
+    Seed 001 (III.C and the conclusion): the number of sections "can be selected
+    based on a tradeoff study between the computational load and an acceptable
+    phase lag", with the Bode limit "identifying the optimum number of filter
+    sections" (the lag approaches it as sections are added, Fig. 6).  This is the
+    acceptable lag; :func:`choose_sections` keeps adding sections until a path is
+    within it, then freezes ``N`` where more sections stop paying.  The default,
+    15 % or 0.5 deg whichever is larger, is the tolerance the notch issue asks of
+    the designed filters.
+    """
+
+    excess_percent: float = 15.0
+    excess_deg: float = 0.5
+
+    def __post_init__(self):
+        for name in ("excess_percent", "excess_deg"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0):
+                raise ValidationError(f"lag budget: {name} must be a finite number >= 0, got {v!r}")
+
+    def acceptable_deg(self, bode_limit_deg: float) -> float:
+        """The largest acceptable lag (deg) for a path with this Bode limit (deg)."""
+        b = float(bode_limit_deg)
+        return b + max(self.excess_percent / 100.0 * abs(b), self.excess_deg)
+
+    def to_dict(self) -> dict:
+        return {"excess_percent": float(self.excess_percent), "excess_deg": float(self.excess_deg)}
 
 
 def choose_sections(phase_lag_deg: Sequence[float], feasible: Sequence[bool] | None = None,
-                    min_improvement_deg: float = 0.1) -> int:
+                    min_improvement_deg: float = 0.1, acceptable_deg: float | None = None) -> int:
     """The seed's rule (III.C), made robust to plateaus: freeze ``N`` when more sections stop paying.
 
-    ``phase_lag_deg[k]`` is the lag with ``k + 1`` sections.  The choice is the
-    smallest feasible ``N`` such that, for every feasible ``M > N`` in the study,
-    ``lag(N) - lag(M) < min_improvement_deg * (M - N)``: one more section gains
-    less than ``min_improvement_deg``, and so does every further block of sections
-    on average.  For a lag curve with shrinking gains this is the seed's "one more
-    section does not improve the phase lag significantly" (``M = N + 1`` decides);
-    a plateau followed by a drop (the designer took two sections to use one more)
-    does not stop it early.  When no ``N`` qualifies, the largest ``N`` studied;
-    when none is feasible, the largest ``N`` (the closest to feasible).
+    ``phase_lag_deg[k]`` is the lag with ``k + 1`` sections.  ``N`` SETTLES when,
+    for every feasible ``M > N`` in the study, ``lag(N) - lag(M) <
+    min_improvement_deg * (M - N)``: one more section gains less than
+    ``min_improvement_deg``, and so does every further block of sections on
+    average.  For a lag curve with shrinking gains this is the seed's "one more
+    section does not improve the phase lag significantly" (``M = N + 1``
+    decides); a plateau followed by a drop (the designer took two sections to use
+    one more) does not stop it early.
+
+    Without ``acceptable_deg`` the choice is the smallest feasible settled ``N``.
+    With it (the acceptable lag of :class:`LagBudget`, deg) the choice is the
+    smallest feasible settled ``N`` whose lag is at most ``acceptable_deg`` (the
+    seed's tradeoff between sections and an acceptable lag); if no ``N`` studied
+    is that good, the smallest feasible settled ``N`` as without it.  When no
+    ``N`` qualifies, the largest ``N`` studied; when none is feasible, the largest
+    ``N`` (the closest to feasible).
     """
     lags = [float(v) for v in phase_lag_deg]
     if not lags:
@@ -71,10 +115,17 @@ def choose_sections(phase_lag_deg: Sequence[float], feasible: Sequence[bool] | N
     if not (math.isfinite(min_improvement_deg) and min_improvement_deg >= 0):
         raise ValidationError(f"choose_sections: min_improvement_deg must be finite and >= 0, "
                               f"got {min_improvement_deg}")
+    if acceptable_deg is not None and not math.isfinite(acceptable_deg):
+        raise ValidationError(f"choose_sections: acceptable_deg must be finite, got {acceptable_deg}")
     ok = [True] * len(lags) if feasible is None else [bool(v) for v in feasible]
-    for k in range(len(lags) - 1):
+
+    def settled(k):
         later = [m for m in range(k + 1, len(lags)) if ok[m]]
-        if ok[k] and later and all(lags[k] - lags[m] < min_improvement_deg * (m - k) for m in later):
+        return ok[k] and bool(later) and all(lags[k] - lags[m] < min_improvement_deg * (m - k) for m in later)
+
+    within = [k for k in range(len(lags)) if ok[k] and acceptable_deg is not None and lags[k] <= acceptable_deg]
+    for k in within or range(len(lags) - 1):
+        if settled(k):
             return k + 1
     return len(lags)
 
@@ -94,6 +145,7 @@ class SectionStudy:
     digital_floor_deg: dict[str, float] = field(default_factory=dict)   # per path, see notch_design
     extend_to: int | None = None       # the extension's cap (None: no extension)
     base_sections: int | None = None   # N = 1 ... base_sections for every path (None: the shortest path's)
+    lag_budget: LagBudget | None = None   # the acceptable lag (None: the rule alone decides)
 
     @property
     def max_sections(self) -> int:
@@ -112,9 +164,25 @@ class SectionStudy:
         return {p: len(ds) > base for p, ds in self.designs.items()}
 
     @property
+    def acceptable_deg(self) -> dict[str, float]:
+        """Per path the acceptable lag of :attr:`lag_budget` (deg); empty without a budget."""
+        if self.lag_budget is None:
+            return {}
+        return {p: self.lag_budget.acceptable_deg(self.bode_limit_deg(p)) for p in self.designs}
+
+    @property
+    def budget_met(self) -> dict[str, bool]:
+        """Per path: some feasible ``N`` studied is within the acceptable lag (empty without a budget)."""
+        acc = self.acceptable_deg
+        return {p: any(d.feasible and d.phase_lag_deg <= acc[p] for d in ds) for p, ds in self.designs.items()
+                if p in acc}
+
+    @property
     def chosen(self) -> dict[str, int]:
-        """Per path the ``N`` picked by :func:`choose_sections`."""
-        return {p: choose_sections([d.phase_lag_deg for d in ds], [d.feasible for d in ds], self.min_improvement_deg)
+        """Per path the ``N`` picked by :func:`choose_sections` (with the path's acceptable lag)."""
+        acc = self.acceptable_deg
+        return {p: choose_sections([d.phase_lag_deg for d in ds], [d.feasible for d in ds], self.min_improvement_deg,
+                                   acc.get(p))
                 for p, ds in self.designs.items()}
 
     @property
@@ -145,7 +213,7 @@ class SectionStudy:
 
     def rows(self) -> list[dict]:
         """One row per path and studied ``N``; ``capped`` is the path's :attr:`capped` flag on each of its rows."""
-        chosen, capped = self.chosen, self.capped
+        chosen, capped, acc = self.chosen, self.capped, self.acceptable_deg
         out = []
         for p, ds in self.designs.items():
             for d in ds:
@@ -157,7 +225,7 @@ class SectionStudy:
                             else math.nan, "feasible": d.feasible, "max_violation_db": d.max_violation_db,
                             "violation_frequency_hz": d.violation_frequency_hz,
                             "inactive_sections": d.inactive_sections, "chosen": d.n_sections == chosen[p],
-                            "capped": capped[p]})
+                            "capped": capped[p], "acceptable_lag_deg": acc.get(p, math.nan)})
         return out
 
     def to_csv(self) -> str:
@@ -173,24 +241,27 @@ class SectionStudy:
 
     def to_dict(self) -> dict:
         """Per path the lags against ``N``, the chosen ``N`` and whether the rule froze it (JSON)."""
-        chosen, capped = self.chosen, self.capped
+        chosen, capped, acc, met = self.chosen, self.capped, self.acceptable_deg, self.budget_met
 
         def num(x):
             return None if not math.isfinite(x) else float(x)
 
         return {"crossover_hz": self.spec.crossover_hz, "min_improvement_deg": self.min_improvement_deg,
                 "max_sections": self.max_sections, "extend_to": self.extend_to,
+                "lag_budget": None if self.lag_budget is None else self.lag_budget.to_dict(),
                 "capped": any(capped.values()),
                 "paths": [{"path": p, "n_sections_studied": len(ds), "extended": len(ds) > self.max_sections,
                            "chosen_n_sections": chosen[p], "capped": capped[p],
                            "bode_limit_deg": num(self.bode_limit_deg(p)),
                            "digital_floor_deg": num(self.digital_floor_deg.get(p, math.nan)),
+                           "acceptable_lag_deg": num(acc.get(p, math.nan)), "lag_budget_met": met.get(p),
                            "phase_lag_deg": [num(d.phase_lag_deg) for d in ds],
                            "feasible": [bool(d.feasible) for d in ds]} for p, ds in self.designs.items()]}
 
     def notes(self) -> list[str]:
         """One line per path that was extended or whose N was not frozen by the rule (the table's footnotes)."""
         chosen, capped, base = self.chosen, self.capped, self.max_sections
+        acc, met = self.acceptable_deg, self.budget_met
         out = []
         for p, ds in self.designs.items():
             if capped[p]:
@@ -201,6 +272,11 @@ class SectionStudy:
             elif len(ds) > base:
                 out.append(f"{p}: extended beyond N = {base} (still gaining there) to N = {len(ds)}; "
                            f"the rule froze N = {chosen[p]}")
+            if p in met and not met[p]:
+                best = min((d.phase_lag_deg for d in ds if d.feasible), default=math.nan)
+                out.append(f"{p}: lag budget NOT reached: no N up to {len(ds)} is within {acc[p]:.3f} deg (best "
+                           f"{best:.3f})" + ("" if capped[p] else f"; N = {chosen[p]} by the rule alone (more "
+                                             f"sections gain < {self.min_improvement_deg:g} deg each)"))
             below = [d for d in ds if d.phase_lag_deg < d.bode_limit_deg - BELOW_BODE_TOLERANCE_DEG]
             if below:
                 worst = min(below, key=lambda d: d.phase_lag_deg - d.bode_limit_deg)
@@ -213,9 +289,10 @@ class SectionStudy:
     def table(self) -> str:
         paths = list(self.designs)
         capped = self.capped
+        budget = "" if self.lag_budget is None else "within the lag budget and "
         lines = [f"Phase lag (deg) at {self.spec.crossover_hz:g} Hz against the number of sections "
-                 f"(* chosen: more sections gain < {self.min_improvement_deg:g} deg each; ! envelope not met; "
-                 f"+ N not frozen by the rule: the cap)",
+                 f"(* chosen: {budget}more sections gain < {self.min_improvement_deg:g} deg each; "
+                 f"! envelope not met; + N not frozen by the rule: the cap)",
                  f"{'N':>3}" + "".join(f"{p + ('+' if capped[p] else ''):>11}" for p in paths)]
         chosen = self.chosen
         for n in range(1, max(self.studied_sections.values()) + 1):
@@ -233,6 +310,10 @@ class SectionStudy:
         if self.digital_floor_deg:
             lines.append("dig." + "".join(f"{self.digital_floor_deg.get(p, math.nan):>10.3f} " for p in paths)[1:]
                          + "  (digital floor: the envelope met exactly, digital images below the analog split)")
+        if self.lag_budget is not None:
+            b = self.lag_budget
+            lines.append("bud." + "".join(f"{self.acceptable_deg[p]:>10.3f} " for p in paths)[1:]
+                         + f"  (lag budget: Bode + max({b.excess_percent:g} %, {b.excess_deg:g} deg))")
         lines += [f"  {note}" for note in self.notes()]
         return "\n".join(lines)
 
@@ -254,7 +335,8 @@ BELOW_BODE_TOLERANCE_DEG = 0.05
 
 def section_study(envelopes, max_sections: int = 8, spec: NotchSpec | None = None, *,
                   outputs: Sequence[str] | None = None, min_improvement_deg: float = 0.1,
-                  progress=None, beam_width: int = 2, extend_to: int | None = DEFAULT_EXTEND_TO) -> SectionStudy:
+                  progress=None, beam_width: int = 2, extend_to: int | None = DEFAULT_EXTEND_TO,
+                  lag_budget: LagBudget | None = LagBudget()) -> SectionStudy:
     """Design every path with ``N = 1 ... max_sections`` sections, nested (seed 001, Fig. 6), extended
     where the rule has not frozen ``N``.
 
@@ -271,8 +353,13 @@ def section_study(envelopes, max_sections: int = 8, spec: NotchSpec | None = Non
     N + 2, ...`` (same beam, warm starts from its best ``N - 1`` designs) until
     the rule picks an ``N`` below the last one studied, or ``extend_to`` sections
     are reached; there :attr:`SectionStudy.capped` says the ``N`` was not frozen.
-    ``extend_to`` None, 0 or ``max_sections``: no extension.  ``progress(path,
-    design)`` is called after each design (e.g. to print).
+    ``extend_to`` None, 0 or ``max_sections``: no extension.
+
+    ``lag_budget`` (:class:`LagBudget`, default Bode + max(15 %, 0.5 deg); None:
+    none): the rule chooses the smallest settled ``N`` within the acceptable lag,
+    so a path not yet within it is extended even where one section gains less
+    than ``min_improvement_deg`` (until it is within and settled, or the cap).
+    ``progress(path, design)`` is called after each design (e.g. to print).
     """
     spec = spec or NotchSpec()
     if not (isinstance(max_sections, int) and not isinstance(max_sections, bool) and max_sections >= 1):
@@ -296,9 +383,12 @@ def section_study(envelopes, max_sections: int = 8, spec: NotchSpec | None = Non
         n = 0
         while n < cap:
             n += 1
-            if n > max_sections and choose_sections([d.phase_lag_deg for d in ds], [d.feasible for d in ds],
-                                                    min_improvement_deg) < len(ds):
-                break                  # frozen: the rule picks an N below the last one studied
+            if n > max_sections:
+                acc = None if lag_budget is None else lag_budget.acceptable_deg(ds[0].bode_limit_deg)
+                c = choose_sections([d.phase_lag_deg for d in ds], [d.feasible for d in ds], min_improvement_deg,
+                                    acc)
+                if c < len(ds) and (acc is None or ds[c - 1].phase_lag_deg <= acc):
+                    break              # frozen: the rule picks an N below the last one studied (within budget)
             pool = design_pool(env, n, spec, warm=beam)
             ds.append(pool[0])
             beam = [d for d in pool if d.feasible][:beam_width] or pool[:1]
@@ -306,7 +396,7 @@ def section_study(envelopes, max_sections: int = 8, spec: NotchSpec | None = Non
                 progress(env.name, pool[0])
         designs[env.name] = ds
     return SectionStudy(designs, spec, min_improvement_deg, {e.name: digital_floor_deg(e, spec) for e in envs},
-                        cap if cap > max_sections else None, max_sections)
+                        cap if cap > max_sections else None, max_sections, lag_budget)
 
 
 @dataclass

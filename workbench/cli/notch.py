@@ -1,7 +1,8 @@
 """``workbench notch``: section-level notch filters for every sensor path (seed 001, III.B-C).
 
 ``workbench notch DATA.h5 [--envelopes ENV.h5] [--sections N|auto] [--max-sections 8] [--extend-to 16]
-[--sample-rate-hz 80] [--analog-above-hz 30] [--weights 1,1,1,1,1 | --variable-weights [W1,...]] -o OUT`` designs
+[--lag-budget 15,0.5] [--sample-rate-hz 80] [--analog-above-hz 30]
+[--weights 1,1,1,1,1 | --variable-weights [W1,...]] -o OUT`` designs
 each path's cascade of notch sections against its attenuation envelope (read from
 ``ENV.h5``, or computed from DATA.h5 with constant weights or the seed's variable
 weights, exactly as ``workbench envelopes`` does), runs the number-of-sections study,
@@ -28,11 +29,11 @@ from pathlib import Path
 import numpy as np
 
 from .._files import atomic_directory
-from ..errors import InputFileError
+from ..errors import InputFileError, ValidationError
 from ..loops import DEFAULT_REQUIRED_MARGIN_DB
 from ..notch_design import NotchSpec, path_envelopes
 from ..sct_hdf5 import read_sct
-from ..section_study import DEFAULT_EXTEND_TO, section_study, verify_margins
+from ..section_study import DEFAULT_EXTEND_TO, LagBudget, section_study, verify_margins
 from ._args import non_negative_int, positive_int_or_auto
 
 
@@ -57,8 +58,11 @@ def add_parser(sub) -> None:
                         "sections; still gaining there, its N is the cap and the output says so (default "
                         f"{DEFAULT_EXTEND_TO}, or --max-sections if larger; 0 = no extension)")
     p.add_argument("--min-improvement-deg", type=float, default=0.1, metavar="DEG",
-                   help="rule: the smallest N after which no further section gains this much or more on average "
-                        "(default 0.1 deg)")
+                   help="rule: the smallest N (within the lag budget) after which no further section gains this "
+                        "much or more on average (default 0.1 deg)")
+    p.add_argument("--lag-budget", default="15,0.5", metavar="PCT,DEG|off",
+                   help="acceptable lag: the Bode limit plus max(PCT %% of it, DEG deg) (default 15,0.5); the rule "
+                        "picks N within it, extending a path that is not there yet; 'off': the rule alone")
     p.add_argument("--sample-rate-hz", type=float, default=80.0, metavar="HZ",
                    help="flight computer sample rate for digital sections (default 80); 0 = analog only")
     p.add_argument("--analog-above-hz", type=float, default=30.0, metavar="HZ",
@@ -107,6 +111,18 @@ def _variable_gains(text, outputs, where):
     return w
 
 
+def _lag_budget(text):
+    """``--lag-budget PCT,DEG`` as a :class:`LagBudget`, or None for 'off'."""
+    if text.strip().lower() == "off":
+        return None
+    try:
+        pct, deg = (float(x) for x in text.split(","))
+        return LagBudget(pct, deg)
+    except (ValueError, ValidationError):
+        raise InputFileError("--lag-budget", "", f"must be 'PCT,DEG' (two finite numbers >= 0) or 'off', "
+                             f"got {text!r}") from None
+
+
 def _envelopes(args, data):
     """The envelope set: read, or computed (seed 001 Step 1) with the weights."""
     if args.envelopes is not None:
@@ -150,6 +166,7 @@ def run(args) -> int:
                              f"({args.max_sections}), got {extend_to}")
     if not (np.isfinite(args.min_improvement_deg) and args.min_improvement_deg >= 0):
         raise InputFileError("--min-improvement-deg", "", f"must be finite and >= 0, got {args.min_improvement_deg}")
+    budget = _lag_budget(args.lag_budget)
     env_set, computed = _envelopes(args, data)
     spec = NotchSpec(crossover_hz=args.crossover_hz, sample_rate_hz=args.sample_rate_hz or None,
                      analog_above_hz=args.analog_above_hz, n_starts=args.starts)
@@ -164,9 +181,10 @@ def run(args) -> int:
     auto = args.sections == "auto"
     extend = extend_to if auto else 0
     print(f"designing {len(envs)} paths, N = 1..{n_max}"
-          + (f" (a path still gaining at N = {n_max} continues up to {extend})" if extend > n_max else ""))
+          + (f" (a path still gaining, or not yet within the lag budget, at N = {n_max} continues up to {extend})"
+             if extend > n_max else ""))
     study = section_study(envs, n_max, spec, min_improvement_deg=args.min_improvement_deg, progress=progress,
-                          extend_to=extend)
+                          extend_to=extend, lag_budget=budget)
     design = study.design_at(None if args.sections == "auto" else args.sections)
     design.source = str(args.envelopes or args.data)
     check = verify_margins(data, design.filters, args.required_db)
