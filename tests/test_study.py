@@ -140,7 +140,14 @@ def test_aircraft_keys_are_checked(tmp_path):
     base = "[study]\nkind = \"aircraft\"\n[data]\nfile = \"generic_fighter_sct.h5\"\n"
     ok = parse_study({"study": {"kind": "aircraft"}, "data": {"file": "generic_fighter_sct.h5"}}, tmp_path / "a.toml")
     assert ok.settings.sections == "auto" and ok.settings.study_paths == ("q", "nz", "p", "r", "ny")
+    assert ok.settings.lag_budget == (15.0, 0.5)
+    off = parse_study({"study": {"kind": "aircraft"}, "data": {"file": "generic_fighter_sct.h5"},
+                       "notch": {"lag_budget": "off"}}, tmp_path / "a.toml")
+    assert off.settings.lag_budget is None
     cases = [
+        ("[notch]\nlag_budget = [15]", "notch.lag_budget", "must have 2 numbers"),
+        ("[notch]\nlag_budget = [15, -1]", "notch.lag_budget", ">= 0"),
+        ("[notch]\nlag_budget = \"none\"", "notch.lag_budget", "or \"off\""),
         ("[envelopes]\nweights = [1, 1]", "envelopes.weights", "must have 5 numbers"),
         ("[envelopes]\ndesign_on = \"best\"", "envelopes.design_on", "must be one of"),
         ("[notch]\nsections = { q = 2, nz = 2 }", "notch.sections", "no number of sections for p, r, ny"),

@@ -93,6 +93,7 @@ class AircraftSettings:
     max_sections: int = 8
     study_paths: tuple[str, ...] = ()  # paths of the number-of-sections study (default all)
     min_improvement_deg: float = 0.1
+    lag_budget: tuple[float, float] | None = (15.0, 0.5)   # acceptable lag: Bode + max(pct %, deg); None: off
     sample_rate_hz: float | None = 80.0
     analog_above_hz: float = 30.0
     starts: int = 3
@@ -374,6 +375,16 @@ def _aircraft(doc: _Table, path: Path) -> AircraftSettings:
         raise nt.error("sections", f"\"auto\" picks N from the number-of-sections study, which does not include "
                        f"{', '.join(auto)} (notch.study_paths); give those paths a number")
     min_impr = nt.number("min_improvement_deg", 0.1, lo=0.0)
+    budget = nt.raw("lag_budget", None)
+    if budget is None:
+        budget = (15.0, 0.5)
+    elif budget == "off":
+        budget = None
+    elif isinstance(budget, list):
+        budget = nt.numbers("lag_budget", n=2, lo=0.0)
+    else:
+        raise nt.error("lag_budget", f"must be [percent, deg] (the acceptable lag: Bode limit + max(percent %, "
+                       f"deg)) or \"off\", got {budget!r}")
     rate = nt.number("sample_rate_hz", 80.0, lo=0.0)
     analog_above = nt.number("analog_above_hz", 30.0, lo=0.0, lo_open=True)
     starts = nt.integer("starts", 3, lo=1)
@@ -382,7 +393,8 @@ def _aircraft(doc: _Table, path: Path) -> AircraftSettings:
         raise InputFileError(path, "notch.sample_rate_hz", f"half the sample rate ({rate / 2:g} Hz) must be above "
                              f"envelopes.crossover_hz ({crossover:g} Hz)")
     return AircraftSettings(data_path, cfgs, band, margin_db, crossover, min_gain, weights, gains, rows, design_on,
-                            sections, max_sections, study_paths, min_impr, rate or None, analog_above, starts)
+                            sections, max_sections, study_paths, min_impr, budget, rate or None, analog_above,
+                            starts)
 
 
 def parse_study(doc: dict, path) -> Study:

@@ -41,7 +41,7 @@ from .loops import check_gain_stabilization
 from .notch_design import NotchDesign, NotchSpec, design_path, path_envelopes
 from .report import Figure, InputFile, Paragraph, Report, Section, SummaryRow, Table, coefficient_table
 from .sct_hdf5 import read_sct
-from .section_study import SectionStudy, choose_sections, verify_margins
+from .section_study import LagBudget, SectionStudy, verify_margins
 
 __all__ = ["run_aircraft_study", "loop_margin_rows", "notch_condition_rows"]
 
@@ -183,14 +183,12 @@ def run_aircraft_study(study, progress):
                 ds.append(design_path(envs[name], n, spec, warm=ds[-1] if ds else None))
                 bar.advance()
             study_designs[name] = ds
-    sstudy = SectionStudy(study_designs, spec, s.min_improvement_deg)
+    sstudy = SectionStudy(study_designs, spec, s.min_improvement_deg,
+                          lag_budget=None if s.lag_budget is None else LagBudget(*s.lag_budget))
     wanted = {}
     for name in outputs:
         n = s.sections[name] if isinstance(s.sections, dict) else s.sections
-        if n == "auto":
-            ds = study_designs[name]
-            n = choose_sections([d.phase_lag_deg for d in ds], [d.feasible for d in ds], s.min_improvement_deg)
-        wanted[name] = int(n)
+        wanted[name] = int(sstudy.chosen[name] if n == "auto" else n)
     paths = {}
     extra = [n for n in outputs if not (n in study_designs and wanted[n] <= len(study_designs[n]))]
     with progress.bar("aircraft: notch designs", max(len(extra), 1)) as bar:
@@ -291,9 +289,12 @@ def _report(study, s, data, band, unfiltered, envelopes, table, chosen_env, envs
     for row in sstudy.rows():
         srows.append((row["path"], row["n_sections"], row["phase_lag_deg"], row["bode_limit_deg"],
                       row["excess_lag_deg"], "yes" if row["feasible"] else "no", "*" if row["chosen"] else ""))
+    budget = ("" if s.lag_budget is None else
+              f" and whose lag is within the budget (Bode limit + max({s.lag_budget[0]:g} %, {s.lag_budget[1]:g} "
+              "deg); a path that no N studied brings within it: the rule alone)")
     sec5 = [Paragraph(f"Each studied path designed with N = 1..{s.max_sections} sections, nested (the N design "
                       "starts from the N - 1 design plus one section); the rule picks the smallest N at which one "
-                      f"more section gains less than {s.min_improvement_deg:g} deg (seed 001 III.C)."),
+                      f"more section gains less than {s.min_improvement_deg:g} deg (seed 001 III.C){budget}."),
             Figure(plot_phase_lag_study(sstudy), "Phase lag at the crossover against the number of sections "
                    "(seed 001 Fig. 6 style).", "phase-lag-vs-sections"),
             Table(("path", "N", "lag, deg", "Bode limit, deg", "excess, deg", "envelope met", "chosen"), srows,
