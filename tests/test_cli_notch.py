@@ -65,12 +65,15 @@ def test_notch_writes_filters_study_margins_and_figures(data_file, tmp_path, cap
     assert flt.metadata["design"]["bode_limit_deg"] > 0
     for name in ("notch_summary.csv", "notch_summary.json", "section_study.csv", "section_study.txt",
                  "margins_exact.json", "margins_bound.csv", "fig3_filters.png", "fig4_sections_q.png",
-                 "fig5_margins.png", "fig6_phase_lag.png", "envelopes/envelopes.h5"):
+                 "fig5_margins.png", "fig6_phase_lag.png", "envelopes/envelopes.h5", "margins_detuned.json",
+                 "margins_detuned.csv"):
         assert (out / name).exists(), name
     margins = json.loads((out / "margins_exact.json").read_text())
     assert margins["passed"] and all(r["margin_db"] >= 8.0 for r in margins["loops"])
     assert len((out / "section_study.csv").read_text().splitlines()) == 3
-    assert "Phase lag (deg)" in text
+    assert "Phase lag (deg)" in text and "Margins with the notches detuned" in text
+    detuned = json.loads((out / "margins_detuned.json").read_text())
+    assert [sh["shift_percent"] for sh in detuned["shifts"]] == [-2.0, -1.0, 1.0, 2.0]
 
 
 def test_notch_with_envelopes_file_and_unmeetable_envelope(data_file, tmp_path, capsys):
@@ -162,10 +165,19 @@ def test_notch_extend_to_is_validated_and_documented(data_file, tmp_path, capsys
 def test_notch_lag_budget_off_is_the_rule_alone(data_file, tmp_path, capsys):
     out = tmp_path / "out"
     rc = run_cli(["notch", str(data_file), "-o", str(out), "--max-sections", "1", "--extend-to", "0",
-                  "--lag-budget", "off", "--starts", "1", "--no-figures"])
+                  "--lag-budget", "off", "--detune-percent=-5,5", "--starts", "1", "--no-figures"])
     assert rc == 0, capsys.readouterr().out
     doc = json.loads((out / "section_study.json").read_text())
     assert doc["lag_budget"] is None and doc["paths"][0]["acceptable_lag_deg"] is None
+    detuned = json.loads((out / "margins_detuned.json").read_text())
+    assert [sh["shift_percent"] for sh in detuned["shifts"]] == [-5.0, 5.0]
+    rc = run_cli(["notch", str(data_file), "-o", str(out), "--max-sections", "1", "--extend-to", "0",
+                  "--detune-percent", "off", "--starts", "1", "--no-figures"])
+    assert rc == 0 and not (out / "margins_detuned.json").exists()
+    for bad in ("x", "", "60", "1,nan"):
+        rc = run_cli(["notch", str(data_file), "-o", str(tmp_path / "bad"), f"--detune-percent={bad}"])
+        err = capsys.readouterr().err
+        assert rc == 2 and "--detune-percent" in err and len(err.strip().splitlines()) == 1
 
 
 def test_notch_extension_reported_in_csv_json_and_output(data_file, tmp_path, capsys):

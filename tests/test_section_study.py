@@ -295,3 +295,52 @@ def test_a_path_outside_its_lag_budget_is_extended_until_within_and_settled(monk
         [("d", 6, True), ("e", 4, False)]
     cols = study.to_csv().splitlines()[0].split(",")
     assert cols[12:] == ["capped", "acceptable_lag_deg"]                    # appended: earlier columns unchanged
+
+
+# ---------------------------------------------------------- detuned notches (modal-frequency error)
+def test_detuned_filter_is_the_design_moved_in_frequency():
+    env = PathEnvelope("q", GRID, np.where((GRID > 10) & (GRID < 14), -12.0, 0.0))
+    for rate in (None, 80.0):
+        d = section_study([env], 1, NotchSpec(sample_rate_hz=rate, n_starts=1), extend_to=0).designs["q"][0]
+        f = np.geomspace(1.0, 30.0, 200)
+        np.testing.assert_allclose(d.detuned(0.0).response(f), d.filter.response(f), rtol=1e-12, atol=1e-14)
+        up = d.detuned(3.0)
+        assert up.metadata["detuned_percent"] == 3.0 and up.sections[0].domain == ("z" if rate else "s")
+        if rate is None:            # analog: exactly the response on a frequency axis scaled by 1.03
+            np.testing.assert_allclose(up.response(1.03 * f), d.filter.response(f), rtol=1e-10, atol=1e-13)
+        else:                       # digital, pre-warped at the moved frequencies: the notch moves by 3 %
+            fine = np.geomspace(5.0, 25.0, 20001)
+            f0, f1 = (fine[np.argmin(np.abs(flt.response(fine)))] for flt in (d.filter, up))
+            assert f1 / f0 == pytest.approx(1.03, abs=2e-3)
+            assert np.min(np.abs(up.response(fine))) == pytest.approx(np.min(np.abs(d.filter.response(fine))), rel=0.02)
+    with pytest.raises(ValidationError, match="shift_percent"):
+        d.detuned(-100.0)
+
+
+def test_detuning_check_equals_the_margin_check_at_zero_and_fails_far_off(tmp_path):
+    import json
+
+    from workbench.section_study import detuning_check
+
+    data = _siso_data()
+    lpc = 20 * np.log10(np.max([np.abs(data.plant[c][:, 0, 0]) for c in data.configurations], axis=0))
+    band = (GRID >= 4.0) & (GRID <= 60.0)
+    g = np.where(band, np.minimum(0.0, -8.0 - lpc), 0.0)
+    g[g > -1e-6] = 0.0
+    study = section_study([PathEnvelope("q", GRID, g)], 2, NotchSpec(n_starts=1), extend_to=0)
+    design = study.design_at(2)
+    exact = verify_margins(data, design.filters, 8.0).exact
+    det = detuning_check(data, design, (0.0, -20.0, 20.0), 8.0)
+    assert [r.margin_db for r in det.results[0.0].rows] == pytest.approx([r.margin_db for r in exact.rows],
+                                                                         rel=1e-12)
+    assert det.results[0.0].passed
+    assert not det.results[-20.0].passed and not det.results[20.0].passed and not det.passed  # notch off the mode
+    rows = det.rows()
+    assert [r["shift_percent"] for r in rows] == [0.0, -20.0, 20.0] and rows[0]["loops_passed"] == rows[0]["loops"]
+    assert rows[1]["smallest_margin_db"] < 8.0 and "+20.0" in det.table()
+    det.save(tmp_path)
+    doc = json.loads((tmp_path / "margins_detuned.json").read_text())
+    assert doc["passed"] is False and [s["shift_percent"] for s in doc["shifts"]] == [0.0, -20.0, 20.0]
+    assert (tmp_path / "margins_detuned.csv").read_text().splitlines()[0].startswith("shift_percent,")
+    with pytest.raises(ValidationError, match="no shifts"):
+        detuning_check(data, design, ())

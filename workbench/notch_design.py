@@ -1021,6 +1021,22 @@ class PathDesign:
                         "zn": zd * math.exp(-row[3]), "wd_hz": math.exp(row[1]) / (2 * math.pi), "zd": zd})
         return out
 
+    def detuned(self, shift_percent: float) -> Filter:
+        """This filter with every section's ``wn`` and ``wd`` scaled by ``1 + shift_percent / 100``.
+
+        Dampings and domains stay; digital sections are pre-warped at their new
+        frequencies.  Moving the notches by ``+d %`` is, on a log-frequency axis,
+        the structural modes sitting ``d %`` below where the SCT data put them: the
+        robustness of a design to modal-frequency error (fuel, stores, test to
+        flight) without new data.
+        """
+        shift = float(shift_percent)
+        if not (math.isfinite(shift) and shift > -100.0):
+            raise ValidationError(f"detuned: shift_percent must be finite and > -100, got {shift_percent!r}")
+        th = np.array(self.theta, float)
+        th[:, :2] += math.log1p(shift / 100.0)
+        return section_filter(th, self.digital, self.sample_time_s, self.name, {"detuned_percent": shift})
+
     def message(self) -> str:
         """One line: the lag against its limit, or by how much and where the envelope is missed."""
         if self.feasible:

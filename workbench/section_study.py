@@ -24,7 +24,10 @@ one more section does not improve the phase lag significantly".  Here:
   paying, with a note;
 * :func:`verify_margins` recomputes every sensor and actuator margin with the
   designed filters in the sensor paths (seed 001, Fig. 5), exact from complex
-  data and with the n-loop magnitude bound (Eqs. 1-2), via :mod:`workbench.loops`.
+  data and with the n-loop magnitude bound (Eqs. 1-2), via :mod:`workbench.loops`;
+* :func:`detuning_check` recomputes the exact margins with every notch moved by
+  a few percent (modal-frequency error), to show what the fit to a worst-case
+  envelope's fine structure costs in robustness.
 """
 
 from __future__ import annotations
@@ -53,7 +56,8 @@ from .notch_design import (
 from .sct_hdf5 import SCTData
 
 __all__ = ["LagBudget", "SectionStudy", "section_study", "DEFAULT_EXTEND_TO", "BELOW_BODE_TOLERANCE_DEG",
-           "choose_sections", "MarginCheck", "verify_margins"]
+           "choose_sections", "MarginCheck", "verify_margins", "DetuningCheck", "detuning_check",
+           "DEFAULT_DETUNING_PERCENT"]
 
 
 @dataclass(frozen=True)
@@ -433,3 +437,81 @@ def verify_margins(data: SCTData, filters: Mapping[str, Filter],
     exact = check_gain_stabilization(data, required_margin_db, band_hz, filters, "auto")
     bound = check_gain_stabilization(data, required_margin_db, band_hz, filters, "bound")
     return MarginCheck(exact, bound)
+
+
+DEFAULT_DETUNING_PERCENT = (-2.0, -1.0, 1.0, 2.0)
+
+
+@dataclass
+class DetuningCheck:
+    """The exact margins with every designed filter detuned: its notches moved by each of ``shifts_percent``.
+
+    ``results[shift]`` is the :class:`GainStabilizationResult` with the filters of
+    :meth:`workbench.notch_design.PathDesign.detuned`.  A design that fits the fine
+    structure of a worst-case envelope can lose its margins when the modes are
+    1-2 % off; this says by how much.  Informational: the verdict of the notch
+    command is the check with the filters as designed.
+    """
+
+    results: dict[float, GainStabilizationResult]
+    required_margin_db: float
+
+    def rows(self) -> list[dict]:
+        """Per shift the loop with the smallest margin, and how many loops meet the requirement."""
+        out = []
+        for shift, res in self.results.items():
+            worst = min(res.rows, key=lambda r: r.margin_db)
+            out.append({"shift_percent": shift, "loops_passed": sum(r.passed for r in res.rows),
+                        "loops": len(res.rows), "smallest_margin_db": worst.margin_db, "point": worst.point,
+                        "loop": worst.loop, "frequency_hz": worst.frequency_hz,
+                        "configuration": worst.configuration})
+        return out
+
+    @property
+    def passed(self) -> bool:
+        return all(res.passed for res in self.results.values())
+
+    def table(self) -> str:
+        lines = [f"Margins with the notches detuned (exact; required {self.required_margin_db:g} dB)",
+                 f"{'shift %':>8} {'loops met':>10} {'smallest dB':>12}  at"]
+        for r in self.rows():
+            lines.append(f"{r['shift_percent']:>+8.1f} {r['loops_passed']:>5}/{r['loops']:<4} "
+                         f"{r['smallest_margin_db']:>12.2f}  {r['point']} {r['loop']} {r['frequency_hz']:.4g} Hz "
+                         f"({r['configuration']})")
+        return "\n".join(lines)
+
+    def to_csv(self) -> str:
+        rows = self.rows()
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(list(rows[0]))
+        for r in rows:
+            w.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in r.values()])
+        return buf.getvalue()
+
+    def save(self, out_dir) -> list[Path]:
+        """Write ``margins_detuned.json`` (every loop per shift) and ``margins_detuned.csv`` (the summary)."""
+        out = Path(out_dir)
+        doc = {"required_margin_db": self.required_margin_db, "passed": self.passed, "summary": self.rows(),
+               "shifts": [{"shift_percent": shift, "passed": res.passed,
+                           "loops": [{"point": r.point, "loop": r.loop, "margin_db": r.margin_db,
+                                      "frequency_hz": r.frequency_hz, "configuration": r.configuration,
+                                      "status": r.status} for r in res.rows]}
+                          for shift, res in self.results.items()]}
+        atomic_write_text(out / "margins_detuned.json", json.dumps(doc, indent=2) + "\n")
+        atomic_write_text(out / "margins_detuned.csv", self.to_csv())
+        return [out / "margins_detuned.json", out / "margins_detuned.csv"]
+
+
+def detuning_check(data: SCTData, design: NotchDesign, shifts_percent: Sequence[float] = DEFAULT_DETUNING_PERCENT,
+                   required_margin_db: float = DEFAULT_REQUIRED_MARGIN_DB,
+                   band_hz: tuple[float, float] | None = None) -> DetuningCheck:
+    """Exact margins (as :func:`verify_margins`) with every path's filter detuned by each shift (percent)."""
+    shifts = [float(v) for v in shifts_percent]
+    if not shifts:
+        raise ValidationError("detuning_check: no shifts")
+    results = {}
+    for shift in shifts:
+        filters = {name: d.detuned(shift) for name, d in design.paths.items()}
+        results[shift] = check_gain_stabilization(data, required_margin_db, band_hz, filters, "auto")
+    return DetuningCheck(results, float(required_margin_db))

@@ -14,6 +14,7 @@ recomputes every margin with the designed filters and writes into ``OUT``
 * ``section_study.csv`` / ``.json`` / ``.txt`` -- lag against N (seed 001 Fig. 6 data), per path the
   chosen N and whether the rule froze it (``capped``: it did not, N is the study's cap);
 * ``margins_exact.{json,csv}``, ``margins_bound.{json,csv}`` -- the margin check;
+* ``margins_detuned.{json,csv}`` -- the exact margins with every notch moved by ``--detune-percent``;
 * ``fig3_filters.png``, ``fig4_sections_<output>.png``, ``fig5_margins.png``, ``fig6_phase_lag.png``;
 * ``envelopes/`` -- the envelopes, when computed here.
 
@@ -33,7 +34,14 @@ from ..errors import InputFileError, ValidationError
 from ..loops import DEFAULT_REQUIRED_MARGIN_DB
 from ..notch_design import NotchSpec, path_envelopes
 from ..sct_hdf5 import read_sct
-from ..section_study import DEFAULT_EXTEND_TO, LagBudget, section_study, verify_margins
+from ..section_study import (
+    DEFAULT_DETUNING_PERCENT,
+    DEFAULT_EXTEND_TO,
+    LagBudget,
+    detuning_check,
+    section_study,
+    verify_margins,
+)
 from ._args import non_negative_int, positive_int_or_auto
 
 
@@ -63,6 +71,11 @@ def add_parser(sub) -> None:
     p.add_argument("--lag-budget", default="15,0.5", metavar="PCT,DEG|off",
                    help="acceptable lag: the Bode limit plus max(PCT %% of it, DEG deg) (default 15,0.5); the rule "
                         "picks N within it, extending a path that is not there yet; 'off': the rule alone")
+    p.add_argument("--detune-percent", default=",".join(f"{v:g}" for v in DEFAULT_DETUNING_PERCENT),
+                   metavar="P1,P2,...|off",
+                   help="also check the exact margins with every notch moved by each of these percentages "
+                        "(modal-frequency error; informational, written to margins_detuned.*; default "
+                        "-2,-1,1,2; write --detune-percent=-2,2 for a list starting with '-')")
     p.add_argument("--sample-rate-hz", type=float, default=80.0, metavar="HZ",
                    help="flight computer sample rate for digital sections (default 80); 0 = analog only")
     p.add_argument("--analog-above-hz", type=float, default=30.0, metavar="HZ",
@@ -123,6 +136,20 @@ def _lag_budget(text):
                              f"got {text!r}") from None
 
 
+def _detuning(text):
+    """``--detune-percent P1,P2,...`` as a tuple of percentages, or () for 'off'."""
+    if text.strip().lower() == "off":
+        return ()
+    try:
+        shifts = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        shifts = ()
+    if not shifts or not all(np.isfinite(v) and -50.0 < v < 50.0 for v in shifts):
+        raise InputFileError("--detune-percent", "", f"must be comma-separated percentages in (-50, 50) or 'off', "
+                             f"got {text!r}")
+    return shifts
+
+
 def _envelopes(args, data):
     """The envelope set: read, or computed (seed 001 Step 1) with the weights."""
     if args.envelopes is not None:
@@ -167,6 +194,7 @@ def run(args) -> int:
     if not (np.isfinite(args.min_improvement_deg) and args.min_improvement_deg >= 0):
         raise InputFileError("--min-improvement-deg", "", f"must be finite and >= 0, got {args.min_improvement_deg}")
     budget = _lag_budget(args.lag_budget)
+    shifts = _detuning(args.detune_percent)
     env_set, computed = _envelopes(args, data)
     spec = NotchSpec(crossover_hz=args.crossover_hz, sample_rate_hz=args.sample_rate_hz or None,
                      analog_above_hz=args.analog_above_hz, n_starts=args.starts)
@@ -188,11 +216,14 @@ def run(args) -> int:
     design = study.design_at(None if args.sections == "auto" else args.sections)
     design.source = str(args.envelopes or args.data)
     check = verify_margins(data, design.filters, args.required_db)
+    detuned = detuning_check(data, design, shifts, args.required_db) if shifts else None
 
     with atomic_directory(args.output) as tmp:
         design.save(tmp)
         study.save(tmp)
         check.save(tmp)
+        if detuned is not None:
+            detuned.save(tmp)
         if computed:
             env_set.save(tmp / "envelopes")
         if not args.no_figures:
@@ -215,6 +246,12 @@ def run(args) -> int:
             print(d.message())
     print()
     print(check.table())
+    if detuned is not None:
+        print()
+        print(detuned.table())
+        if not detuned.passed:
+            print(f"note: with the notches detuned, some loops miss {args.required_db:g} dB (margins_detuned.*); "
+                  "the verdict is for the filters as designed")
     if auto:
         for note in study.notes():
             print(f"note: {note}")

@@ -130,11 +130,12 @@ def plot_phase_lag_study(study: SectionStudy) -> Figure:
 
     Paths may have been studied to different ``N`` (the study's extension); a
     path whose ``N`` the rule did not freeze (:attr:`SectionStudy.capped`) says so
-    in the legend, and a dotted line marks the ``N`` studied for every path.
+    in the legend, a vertical dotted line marks the ``N`` studied for every path, and
+    horizontal dotted lines the lag budgets (:attr:`SectionStudy.acceptable_deg`).
     """
     fig = Figure(figsize=(7, 4.5), layout="tight")
     ax = fig.subplots()
-    chosen, capped = study.chosen, study.capped
+    chosen, capped, acc = study.chosen, study.capped, study.acceptable_deg
     for i, (name, ds) in enumerate(study.designs.items()):
         n = [d.n_sections for d in ds]
         lag = [d.phase_lag_deg for d in ds]
@@ -143,13 +144,15 @@ def plot_phase_lag_study(study: SectionStudy) -> Figure:
         if bad:
             ax.plot([n[k] for k in bad], [lag[k] for k in bad], "x", color="k", ms=7)
         ax.axhline(ds[0].bode_limit_deg, color=f"C{i}", ls="--", lw=0.8)
+        if name in acc:
+            ax.axhline(acc[name], color=f"C{i}", ls=":", lw=0.8)
         ax.plot([chosen[name]], [lag[chosen[name] - 1]], "s", mfc="none", color=f"C{i}", ms=10)
     if any(study.extended.values()):
         ax.axvline(study.max_sections + 0.5, color="0.5", ls=":", lw=0.8)
     ax.set_xlabel("number of filter sections")
     ax.set_ylabel(f"phase lag at {study.spec.crossover_hz:g} Hz, deg")
-    ax.set_title("Lag vs number of sections (dashed: Bode limit of the envelope; square: chosen; x: not met)",
-                 fontsize=9)
+    ax.set_title("Lag vs number of sections (dashed: Bode limit of the envelope; "
+                 + ("dotted: lag budget; " if acc else "") + "square: chosen; x: not met)", fontsize=9)
     ax.grid(True, lw=0.3)
     ax.legend(fontsize=8)
     return fig
