@@ -178,6 +178,24 @@ def test_notch_lag_budget_off_is_the_rule_alone(data_file, tmp_path, capsys):
         rc = run_cli(["notch", str(data_file), "-o", str(tmp_path / "bad"), f"--detune-percent={bad}"])
         err = capsys.readouterr().err
         assert rc == 2 and "--detune-percent" in err and len(err.strip().splitlines()) == 1
+    for bad in ("-1", "100", "nan"):
+        rc = run_cli(["notch", str(data_file), "-o", str(tmp_path / "bad"), f"--frequency-margin-percent={bad}"])
+        err = capsys.readouterr().err
+        assert rc == 2 and "--frequency-margin-percent" in err and len(err.strip().splitlines()) == 1
+
+
+def test_notch_frequency_margin_designs_to_the_eroded_envelopes(data_file, tmp_path, capsys):
+    out = tmp_path / "out"
+    # analog sections: moved in frequency exactly (digital ones up to the Tustin warping: 7.97 dB here)
+    rc = run_cli(["notch", str(data_file), "-o", str(out), "--sections", "2", "--frequency-margin-percent", "3",
+                  "--detune-percent=-3,3", "--sample-rate-hz", "0", "--starts", "1", "--no-figures"])
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    assert "eroded by +-3 % in frequency" in text
+    summary = json.loads((out / "notch_summary.json").read_text())
+    assert summary["spec"]["frequency_margin_percent"] == 3.0
+    detuned = json.loads((out / "margins_detuned.json").read_text())
+    assert detuned["passed"] is True                 # the margins hold with the notches 3 % off
 
 
 def test_notch_extension_reported_in_csv_json_and_output(data_file, tmp_path, capsys):

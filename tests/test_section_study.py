@@ -288,6 +288,8 @@ def test_a_path_outside_its_lag_budget_is_extended_until_within_and_settled(monk
     note = next(n for n in study.notes() if n.startswith("e: lag budget NOT reached"))
     assert "within 1.500 deg (best 2.000)" in note and "N = 4 by the rule alone" in note
     assert not any(n.startswith("d: lag budget") for n in study.notes())
+    assert ("d: extended beyond N = 4 to N = 7; more sections stop paying from N = 4 (1.600 deg), above its lag "
+            "budget of 1.500 deg; within the budget the rule froze N = 6") in study.notes()
     assert "bud." in study.table() and "within the lag budget" in study.table().splitlines()[0]
     doc = study.to_dict()
     assert doc["lag_budget"] == {"excess_percent": 15.0, "excess_deg": 0.5}
@@ -344,3 +346,47 @@ def test_detuning_check_equals_the_margin_check_at_zero_and_fails_far_off(tmp_pa
     assert (tmp_path / "margins_detuned.csv").read_text().splitlines()[0].startswith("shift_percent,")
     with pytest.raises(ValidationError, match="no shifts"):
         detuning_check(data, design, ())
+
+
+def test_eroded_envelope_is_the_window_minimum_never_looser():
+    from scipy.ndimage import minimum_filter1d
+
+    rng = np.random.default_rng(7)
+    g = np.where((GRID > 5) & (GRID < 40), -rng.uniform(0, 15, GRID.size), 0.0)
+    env = PathEnvelope("q", GRID, g)
+    assert env.eroded(0.0) is env
+    er = env.eroded(2.0)
+    fine = np.geomspace(0.05, 200.0, 600001)
+    du = np.log(fine[1] / fine[0])
+    lo, hi = int(-np.log(0.98) / du), int(np.log(1.02) / du)      # floor: the brute window never wider
+    size = lo + hi + 1                                             # window [i - lo, i + hi]
+    centred = minimum_filter1d(env.gain_db_at(fine), size, mode="nearest")
+    brute = centred[np.clip(np.arange(fine.size) - lo + size // 2, 0, fine.size - 1)]
+    f = np.geomspace(1.0, 80.0, 30001)
+    diff = er.gain_db_at(f) - np.interp(np.log(f), np.log(fine), brute)
+    assert diff.max() < 2e-3                                   # never looser (the chords are only stricter)
+    assert np.mean(np.abs(diff) < 0.05) > 0.8
+    assert er.bode_limit_deg > env.bode_limit_deg
+    with pytest.raises(ValidationError, match="frequency margin"):
+        env.eroded(-1.0)
+    with pytest.raises(ValidationError, match="frequency_margin_percent"):
+        NotchSpec(frequency_margin_percent=100.0)
+
+
+def test_a_design_with_a_frequency_margin_keeps_the_envelope_when_detuned():
+    data = _siso_data()
+    lpc = 20 * np.log10(np.max([np.abs(data.plant[c][:, 0, 0]) for c in data.configurations], axis=0))
+    band = (GRID >= 4.0) & (GRID <= 60.0)
+    g = np.where(band, np.minimum(0.0, -8.0 - lpc), 0.0)
+    g[g > -1e-6] = 0.0
+    env = PathEnvelope("q", GRID, g)
+    f = np.geomspace(4.0, 60.0, 20001)
+    excess = {}
+    for margin in (0.0, 3.0):
+        spec = NotchSpec(sample_rate_hz=None, n_starts=1, frequency_margin_percent=margin)
+        d = section_study([env], 2, spec, extend_to=0).designs["q"][1]
+        assert d.feasible and d.bode_limit_deg == pytest.approx(env.eroded(margin).bode_limit_deg)
+        excess[margin] = max(float(np.max(d.detuned(s).gain_db(f) - env.gain_db_at(f))) for s in (-3.0, 3.0))
+    assert excess[3.0] < 0.011         # moved by +-3 % the robust design still meets the envelope (0.01 dB: the
+    #                                    no-amplification allowance where the envelope is 0 dB)
+    assert excess[0.0] > 0.5           # the design without the margin does not

@@ -111,6 +111,10 @@ class NotchSpec:
     kept between the cascade and the envelope so that the margins hold with the
     designed filters to solver precision; violations are reported against the
     envelope itself, ``tolerance_db`` being the largest one still called met.
+    ``frequency_margin_percent`` > 0 designs to :meth:`PathEnvelope.eroded`: the
+    filters then meet the envelope with their notches off by up to that much
+    (modal-frequency error), at the cost of a higher Bode limit (0: the seed's
+    design, to the envelope itself).
     """
 
     crossover_hz: float = 1.0
@@ -127,6 +131,7 @@ class NotchSpec:
     max_rounds: int = 40
     max_iter: int = 100
     ftol: float = 1e-7
+    frequency_margin_percent: float = 0.0
 
     def __post_init__(self):
         def positive(name, v, allow_none=False):
@@ -145,6 +150,9 @@ class NotchSpec:
         positive("ftol", self.ftol)
         if not (math.isfinite(self.max_gain_db) and self.max_gain_db >= 0):
             raise ValidationError(f"NotchSpec.max_gain_db: must be finite and >= 0, got {self.max_gain_db}")
+        m = self.frequency_margin_percent
+        if isinstance(m, bool) or not isinstance(m, (int, float)) or not (math.isfinite(m) and 0 <= m < 100):
+            raise ValidationError(f"NotchSpec.frequency_margin_percent: must be in [0, 100), got {m!r}")
         if not (math.isfinite(self.clearance_db) and self.clearance_db >= 0):
             raise ValidationError(f"NotchSpec.clearance_db: must be finite and >= 0, got {self.clearance_db}")
         for name in ("n_starts", "max_rounds", "max_iter"):
@@ -206,6 +214,50 @@ class PathEnvelope:
         lf = np.log(self.frequency_hz)
         return np.interp(np.log(f), lf, self.max_gain_db, left=0.0, right=0.0)
 
+    def eroded(self, frequency_margin_percent: float) -> PathEnvelope:
+        """The envelope a filter must meet to keep meeting this one with its notches off by up to the margin.
+
+        ``E_m(f) = min E(f')`` over ``(1 - m) f <= f' <= (1 + m) f`` (``m`` the
+        margin as a fraction).  A filter ``F <= E_m`` moved in frequency by any
+        factor ``k`` in ``[1 - m, 1 + m]`` (:meth:`PathDesign.detuned` by -m ... +m %)
+        is still ``<= E``: ``F(f / k) <= E_m(f / k) <= E(f)`` (analog sections
+        exactly; pre-warped digital ones up to the warping), so the margins the
+        envelope stands for survive that modal-frequency error.  Sampled on the
+        union of the grid and the grid moved by the window's two half-widths,
+        linear in log f between: a chord of the min of linear pieces lies below
+        it, so the samples are never looser than the exact erosion.  The Bode
+        limit is the eroded one's.
+        """
+        m = float(frequency_margin_percent)
+        if not (math.isfinite(m) and 0.0 <= m < 100.0):
+            raise ValidationError(f"envelope {self.name!r}: frequency margin must be in [0, 100) percent, got "
+                                  f"{frequency_margin_percent!r}")
+        if m == 0.0:
+            return self
+        below, above = -math.log1p(-m / 100.0), math.log1p(m / 100.0)     # window [u - below, u + above]
+        u0 = np.log(self.frequency_hz)
+        u = np.unique(np.concatenate([u0 - above, u0, u0 + below]))
+        g0 = self.max_gain_db
+        lo = np.searchsorted(u0, u - below, side="left")
+        hi = np.searchsorted(u0, u + above, side="right")
+        # window minimum: the two ends, and every grid point inside (a sparse table over g0)
+        ends = np.minimum(np.interp(u - below, u0, g0, left=0.0, right=0.0),
+                          np.interp(u + above, u0, g0, left=0.0, right=0.0))
+        table = [g0]
+        while 2 ** len(table) <= g0.size:
+            prev, k = table[-1], 2 ** (len(table) - 1)
+            table.append(np.minimum(prev[:-k], prev[k:]))
+        inner = np.full(u.size, np.inf)
+        has = hi > lo
+        span = hi[has] - lo[has]
+        lev = np.floor(np.log2(span)).astype(int)
+        for j in np.unique(lev):
+            sel = np.flatnonzero(has)[lev == j]
+            a, b = lo[sel], hi[sel] - 2 ** j
+            inner[sel] = np.minimum(table[j][a], table[j][b])
+        g = np.minimum(np.minimum(ends, inner), 0.0)
+        return PathEnvelope(self.name, np.exp(u), g, self.crossover_hz)
+
 
 def path_envelopes(envelopes, crossover_hz: float | None = None, outputs: Sequence[str] | None = None
                    ) -> list[PathEnvelope]:
@@ -249,6 +301,7 @@ def digital_floor_deg(envelope: PathEnvelope, spec: NotchSpec | None = None) -> 
     limit without a sample rate.
     """
     spec = spec or NotchSpec()
+    envelope = envelope.eroded(spec.frequency_margin_percent)
     if spec.sample_rate_hz is None:
         return float(envelope.bode_limit_deg)
     fs = float(spec.sample_rate_hz)
@@ -1172,6 +1225,7 @@ def design_pool(envelope: PathEnvelope, n_sections: int, spec: NotchSpec | None 
     spec = spec or NotchSpec()
     if not (isinstance(n_sections, (int, np.integer)) and n_sections >= 1):
         raise ValidationError(f"n_sections: must be an integer >= 1, got {n_sections!r}")
+    envelope = envelope.eroded(spec.frequency_margin_percent)
     n = int(n_sections)
     warms = [] if warm is None else [warm] if isinstance(warm, PathDesign) else list(warm)
     warms = [w for w in warms if w.n_sections == n - 1]

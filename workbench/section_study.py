@@ -274,8 +274,15 @@ class SectionStudy:
                            f"{'extension cap' if len(ds) > base else 'largest N studied'} (the last section still "
                            f"gains {gain:.3f} deg >= {self.min_improvement_deg:g}); chosen N = {chosen[p]} is the cap")
             elif len(ds) > base:
-                out.append(f"{p}: extended beyond N = {base} (still gaining there) to N = {len(ds)}; "
-                           f"the rule froze N = {chosen[p]}")
+                alone = choose_sections([d.phase_lag_deg for d in ds], [d.feasible for d in ds],
+                                        self.min_improvement_deg)
+                if p in acc and alone < chosen[p]:
+                    out.append(f"{p}: extended beyond N = {base} to N = {len(ds)}; more sections stop paying from "
+                               f"N = {alone} ({ds[alone - 1].phase_lag_deg:.3f} deg), above its lag budget of "
+                               f"{acc[p]:.3f} deg; within the budget the rule froze N = {chosen[p]}")
+                else:
+                    out.append(f"{p}: extended beyond N = {base} (still gaining there) to N = {len(ds)}; "
+                               f"the rule froze N = {chosen[p]}")
             if p in met and not met[p]:
                 best = min((d.phase_lag_deg for d in ds if d.feasible), default=math.nan)
                 out.append(f"{p}: lag budget NOT reached: no N up to {len(ds)} is within {acc[p]:.3f} deg (best "

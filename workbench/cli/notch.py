@@ -76,6 +76,9 @@ def add_parser(sub) -> None:
                    help="also check the exact margins with every notch moved by each of these percentages "
                         "(modal-frequency error; informational, written to margins_detuned.*; default "
                         "-2,-1,1,2; write --detune-percent=-2,2 for a list starting with '-')")
+    p.add_argument("--frequency-margin-percent", type=float, default=0.0, metavar="PCT",
+                   help="design to the envelopes eroded by +-PCT %% in frequency, so that the filters still meet "
+                        "them with the modes off by that much (default 0: the envelopes themselves)")
     p.add_argument("--sample-rate-hz", type=float, default=80.0, metavar="HZ",
                    help="flight computer sample rate for digital sections (default 80); 0 = analog only")
     p.add_argument("--analog-above-hz", type=float, default=30.0, metavar="HZ",
@@ -191,13 +194,17 @@ def run(args) -> int:
     if 0 < extend_to < args.max_sections:
         raise InputFileError("--extend-to", "", f"must be 0 (no extension) or >= --max-sections "
                              f"({args.max_sections}), got {extend_to}")
+    if not (np.isfinite(args.frequency_margin_percent) and 0 <= args.frequency_margin_percent < 100):
+        raise InputFileError("--frequency-margin-percent", "", f"must be in [0, 100), got "
+                             f"{args.frequency_margin_percent}")
     if not (np.isfinite(args.min_improvement_deg) and args.min_improvement_deg >= 0):
         raise InputFileError("--min-improvement-deg", "", f"must be finite and >= 0, got {args.min_improvement_deg}")
     budget = _lag_budget(args.lag_budget)
     shifts = _detuning(args.detune_percent)
     env_set, computed = _envelopes(args, data)
     spec = NotchSpec(crossover_hz=args.crossover_hz, sample_rate_hz=args.sample_rate_hz or None,
-                     analog_above_hz=args.analog_above_hz, n_starts=args.starts)
+                     analog_above_hz=args.analog_above_hz, n_starts=args.starts,
+                     frequency_margin_percent=args.frequency_margin_percent)
     envs = path_envelopes(env_set, spec.crossover_hz, data.outputs)
     n_max = args.max_sections if args.sections == "auto" else args.sections
 
@@ -208,6 +215,10 @@ def run(args) -> int:
 
     auto = args.sections == "auto"
     extend = extend_to if auto else 0
+    if spec.frequency_margin_percent:
+        print(f"designing to the envelopes eroded by +-{spec.frequency_margin_percent:g} % in frequency: Bode limits "
+              + ", ".join(f"{e.name} {e.eroded(spec.frequency_margin_percent).bode_limit_deg:.3f}" for e in envs)
+              + " deg (uneroded " + ", ".join(f"{e.name} {e.bode_limit_deg:.3f}" for e in envs) + ")")
     print(f"designing {len(envs)} paths, N = 1..{n_max}"
           + (f" (a path still gaining, or not yet within the lag budget, at N = {n_max} continues up to {extend})"
              if extend > n_max else ""))
