@@ -241,7 +241,7 @@ def run(args) -> int:
             from ..figures import save_figure
             from ..figures.notch import plot_filters_vs_envelopes, plot_margins, plot_phase_lag_study, plot_sections
 
-            by_name = {e.name: e for e in envs}
+            by_name = {e.name: e.eroded(spec.frequency_margin_percent) for e in envs}   # the ones designed to
             save_figure(plot_filters_vs_envelopes(design, by_name), tmp / "fig3_filters.png", dpi=110)
             for name, d in design.paths.items():
                 save_figure(plot_sections(d, by_name[name]), tmp / f"fig4_sections_{name}.png", dpi=110)
