@@ -343,6 +343,7 @@ def test_detuning_check_equals_the_margin_check_at_zero_and_fails_far_off(tmp_pa
     det.save(tmp_path)
     doc = json.loads((tmp_path / "margins_detuned.json").read_text())
     assert doc["passed"] is False and [s["shift_percent"] for s in doc["shifts"]] == [0.0, -20.0, 20.0]
+    assert doc["shifts"][1]["loops"] == det.results[-20.0].to_dict()["loops"]      # the margin check's own rows
     assert (tmp_path / "margins_detuned.csv").read_text().splitlines()[0].startswith("shift_percent,")
     with pytest.raises(ValidationError, match="no shifts"):
         detuning_check(data, design, ())

@@ -195,8 +195,9 @@ class SectionStudy:
 
         The chosen ``N`` is then the last one studied only because the study
         stopped there (one more section still gained at least
-        ``min_improvement_deg``, or the last design is the only feasible one): it
-        is the cap, not the rule's answer.  Never true for a single-``N`` study.
+        ``min_improvement_deg``, the lag budget was reached only at the last ``N``,
+        or the last design is the only feasible one): it is the cap, not the
+        rule's answer.  Never true for a single-``N`` study.
         """
         chosen = self.chosen
         return {p: len(ds) > 1 and chosen[p] == len(ds) for p, ds in self.designs.items()}
@@ -499,12 +500,10 @@ class DetuningCheck:
     def save(self, out_dir) -> list[Path]:
         """Write ``margins_detuned.json`` (every loop per shift) and ``margins_detuned.csv`` (the summary)."""
         out = Path(out_dir)
-        doc = {"required_margin_db": self.required_margin_db, "passed": self.passed, "summary": self.rows(),
-               "shifts": [{"shift_percent": shift, "passed": res.passed,
-                           "loops": [{"point": r.point, "loop": r.loop, "margin_db": r.margin_db,
-                                      "frequency_hz": r.frequency_hz, "configuration": r.configuration,
-                                      "status": r.status} for r in res.rows]}
-                          for shift, res in self.results.items()]}
+        summary = [{k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in r.items()}
+                   for r in self.rows()]
+        doc = {"required_margin_db": self.required_margin_db, "passed": self.passed, "summary": summary,
+               "shifts": [{"shift_percent": shift, **res.to_dict()} for shift, res in self.results.items()]}
         atomic_write_text(out / "margins_detuned.json", json.dumps(doc, indent=2) + "\n")
         atomic_write_text(out / "margins_detuned.csv", self.to_csv())
         return [out / "margins_detuned.json", out / "margins_detuned.csv"]
