@@ -151,8 +151,8 @@ def plot_phase_lag_study(study: SectionStudy) -> Figure:
         ax.axvline(study.max_sections + 0.5, color="0.5", ls=":", lw=0.8)
     ax.set_xlabel("number of filter sections")
     ax.set_ylabel(f"phase lag at {study.spec.crossover_hz:g} Hz, deg")
-    ax.set_title("Lag vs number of sections (dashed: Bode limit of the envelope; "
-                 + ("dotted: lag budget; " if acc else "") + "square: chosen; x: not met)", fontsize=9)
+    ax.set_title("Lag vs number of sections\n(dashed: Bode limit of the envelope; "
+                 + ("dotted: lag budget; " if acc else "") + "square: chosen; x: envelope not met)", fontsize=9)
     ax.grid(True, lw=0.3)
     ax.legend(fontsize=8)
     return fig
