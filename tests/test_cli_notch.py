@@ -186,7 +186,7 @@ def test_notch_lag_budget_off_is_the_rule_alone(data_file, tmp_path, capsys):
 
 def test_notch_frequency_margin_designs_to_the_eroded_envelopes(data_file, tmp_path, capsys):
     out = tmp_path / "out"
-    # analog sections: moved in frequency exactly (digital ones up to the Tustin warping: 7.97 dB here)
+    # analog sections: moved in frequency exactly (digital ones up to the Tustin warping, below)
     rc = run_cli(["notch", str(data_file), "-o", str(out), "--sections", "2", "--frequency-margin-percent", "3",
                   "--detune-percent=-3,3", "--sample-rate-hz", "0", "--starts", "1", "--no-figures"])
     text = capsys.readouterr().out
@@ -196,6 +196,11 @@ def test_notch_frequency_margin_designs_to_the_eroded_envelopes(data_file, tmp_p
     assert summary["spec"]["frequency_margin_percent"] == 3.0
     detuned = json.loads((out / "margins_detuned.json").read_text())
     assert detuned["passed"] is True                 # the margins hold with the notches 3 % off
+    rc = run_cli(["notch", str(data_file), "-o", str(out), "--sections", "2", "--frequency-margin-percent", "3",
+                  "--detune-percent=-3,3", "--starts", "1", "--no-figures"])          # digital at 80 Hz
+    assert rc == 0, capsys.readouterr().out
+    worst = min(r["smallest_margin_db"] for r in json.loads((out / "margins_detuned.json").read_text())["summary"])
+    assert worst > 7.9                               # the warping costs a few hundredths of a dB
 
 
 def test_notch_extension_reported_in_csv_json_and_output(data_file, tmp_path, capsys):
