@@ -10,8 +10,11 @@ modes, 50 Hz autopilot), default dispersion.
    same analyses through :func:`~workbench.launch_vehicle.campaign.run_campaign` (Dask
    tasks, Parquet chunks, merge, summary) -> analyses per second; parallel efficiency
    ``rate(2) / (2 rate(1))``; Dask and output overhead ``1 - rate(1) / rate(in process)``
-   (default chunks of 250 cases).  Every BLAS runs one thread (set before numpy is
-   imported), in process as on a Dask worker.
+   (the campaign's default chunks, ``--chunk-cases``).  Every BLAS runs one thread (set before
+   numpy is imported), in process as on a Dask worker.  The clusters are the campaign's own
+   (:func:`~workbench.launch_vehicle.campaign.local_cluster`: Dask's nanny setting
+   ``MALLOC_TRIM_THRESHOLD_=65536`` removed, which made a worker 17 to 30 % slower than this
+   process; ``--dask-malloc`` keeps it, to show the difference).
    The workers are warmed first (imports, compiled kernels), as on a running cluster.
 3. **The full campaign** (``--full``): 151 flight times x 1,000 cases = 151,000 analyses,
    ``run_campaign`` from a cold start (the local cluster is started and stopped inside the
@@ -20,7 +23,7 @@ modes, 50 Hz autopilot), default dispersion.
 Targets (2 cores): 151,000 analyses in at most 5 min; efficiency at least 85 %; overhead
 under 10 %.  No timing is asserted anywhere.  The machines are shared: the load average is
 printed with the numbers.
-Run:  PYTHONPATH=. python benchmarks/bench_campaign.py [--times 6] [--cases 500] [--full]
+Run:  PYTHONPATH=. python benchmarks/bench_campaign.py [--times 6] [--cases 2000] [--full]
 """
 
 from __future__ import annotations
@@ -40,7 +43,7 @@ import numpy as np  # noqa: E402
 from threadpoolctl import threadpool_limits  # noqa: E402
 
 from workbench.launch_vehicle.autopilot import PDAutopilot  # noqa: E402
-from workbench.launch_vehicle.campaign import BLOCK_CASES, run_campaign  # noqa: E402
+from workbench.launch_vehicle.campaign import BLOCK_CASES, DEFAULT_CHUNK_CASES, local_cluster, run_campaign  # noqa: E402
 from workbench.launch_vehicle.dispersions import (  # noqa: E402
     DispersionSpec,
     case_factors,
@@ -68,22 +71,27 @@ def in_process(times, cases) -> float:
     return time.perf_counter() - t0
 
 
-def on_cluster(times, cases, workers, root) -> float:
+def on_cluster(times, cases, workers, root, chunk_cases, dask_malloc=False) -> float:
     from distributed import Client, LocalCluster
 
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                      silence_logs=40) as cluster, Client(cluster) as client:
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                           silence_logs=40) if dask_malloc else local_cluster(workers)
+    with cluster, Client(cluster) as client:
         run_campaign(TRAJ, times[:1], BLOCK_CASES * workers, root / f"warm{workers}", client=client,
                      chunk_cases=BLOCK_CASES)                          # imports and kernels on every worker
         t0 = time.perf_counter()
-        run_campaign(TRAJ, times, cases, root / f"run{workers}", client=client)
+        run_campaign(TRAJ, times, cases, root / f"run{workers}{dask_malloc}", client=client,
+                     chunk_cases=chunk_cases)
         return time.perf_counter() - t0
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--times", type=int, default=6, help="flight times of the rate runs")
-    ap.add_argument("--cases", type=int, default=500, help="cases per flight time of the rate runs (x 50)")
+    ap.add_argument("--cases", type=int, default=2000, help="cases per flight time of the rate runs (x 50)")
+    ap.add_argument("--chunk-cases", type=int, default=DEFAULT_CHUNK_CASES, help="cases per task")
+    ap.add_argument("--dask-malloc", action="store_true",
+                    help="also one worker with Dask's MALLOC_TRIM_THRESHOLD_ (the setting local_cluster removes)")
     ap.add_argument("--full", action="store_true", help="also the 151 x 1,000 campaign")
     ap.add_argument("--full-cases", type=int, default=1000)
     args = ap.parse_args()
@@ -94,21 +102,26 @@ def main() -> None:
     try:
         in_process(times[:1], BLOCK_CASES)                              # warm: imports, compiled kernels
         t_in = in_process(times, args.cases)
-        t1 = on_cluster(times, args.cases, 1, root)
-        t2 = on_cluster(times, args.cases, 2, root)
+        t1 = on_cluster(times, args.cases, 1, root, args.chunk_cases)
+        t2 = on_cluster(times, args.cases, 2, root, args.chunk_cases)
         r_in, r1, r2 = n / t_in, n / t1, n / t2
-        print(f"{n} analyses ({args.times} flight times x {args.cases} cases)")
+        print(f"{n} analyses ({args.times} flight times x {args.cases} cases, chunks of "
+              f"{args.chunk_cases})")
         print(f"in process (run_dispersion, blocks of {BLOCK_CASES}): {t_in:.1f} s, {r_in:.0f} analyses/s, "
               f"{1e3 / r_in:.2f} ms per analysis")
         print(f"campaign, 1 worker: {t1:.1f} s, {r1:.0f} analyses/s; overhead {100 * (1 - r1 / r_in):.1f} % "
               f"(target < 10 %)")
         print(f"campaign, 2 workers: {t2:.1f} s, {r2:.0f} analyses/s; parallel efficiency "
               f"{100 * r2 / (2 * r1):.0f} % (target >= 85 %)")
+        if args.dask_malloc:
+            td = on_cluster(times, args.cases, 1, root, args.chunk_cases, dask_malloc=True)
+            print(f"campaign, 1 worker with Dask's MALLOC_TRIM_THRESHOLD_=65536: {td:.1f} s, {n / td:.0f} "
+                  f"analyses/s ({100 * (td / t1 - 1):.0f} % slower than local_cluster's worker)")
         print(f"load average after: {os.getloadavg()[0]:.1f}")
         if args.full:
             ft = np.linspace(4.0, 120.0, 151)
             t0 = time.perf_counter()
-            res = run_campaign(TRAJ, ft, args.full_cases, root / "full", chunk_cases=250)
+            res = run_campaign(TRAJ, ft, args.full_cases, root / "full", chunk_cases=args.chunk_cases)
             wall = time.perf_counter() - t0
             na = 151 * args.full_cases
             print(f"full campaign: 151 flight times x {args.full_cases} cases = {na} analyses in {wall:.0f} s "

@@ -17,7 +17,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from workbench.core.errors import OutputError
-from workbench.launch_vehicle.campaign import BLOCK_CASES, parse_times, run_campaign
+from workbench.launch_vehicle.campaign import BLOCK_CASES, local_cluster, parse_times, run_campaign
 from workbench.launch_vehicle.dispersions import DispersionSpec, case_factors
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -28,10 +28,9 @@ CASES = 70                                 # two blocks, the second one partial
 
 @pytest.fixture(scope="module")
 def client2():
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=40)
+    cluster = local_cluster(2)
     client = Client(cluster)
     yield client
     client.close()
@@ -79,6 +78,22 @@ def test_chunks_of_any_size_give_the_same_rows():
     second = chunk_margins(ft, ap, crit, spec, 3, BLOCK_CASES, BLOCK_CASES + 7)
     for k, v in second.items():
         assert np.array_equal(v, whole[k][BLOCK_CASES:BLOCK_CASES + 7], equal_nan=v.dtype.kind == "f"), k
+
+
+@pytest.mark.slow
+def test_the_local_cluster_keeps_glibcs_malloc_and_one_blas_thread(client2):
+    """Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536 (17-30 % slower analyses, bench_campaign.py);
+    the campaign's cluster removes it and keeps one thread per worker."""
+    def worker_env():
+        from threadpoolctl import threadpool_info
+
+        return os.environ.get("MALLOC_TRIM_THRESHOLD_"), os.environ.get("OPENBLAS_NUM_THREADS"), \
+            [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+
+    seen = client2.run(worker_env)
+    assert len(seen) == 2
+    for trim, threads, blas in seen.values():
+        assert trim is None and threads == "1" and set(blas) == {1}
 
 
 @pytest.mark.slow
@@ -160,7 +175,8 @@ def _free_port() -> int:
 @pytest.mark.slow
 def test_a_separately_started_scheduler_and_worker_give_the_same(reference, tmp_path):
     port = _free_port()
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
+           "DASK_CONFIG": str(ROOT / "docs" / "dask")}        # the README's worker configuration
     address = f"tcp://127.0.0.1:{port}"
     procs = []
     try:
@@ -177,11 +193,14 @@ def test_a_separately_started_scheduler_and_worker_give_the_same(reference, tmp_
             try:
                 with Client(address, timeout=5) as c:
                     c.wait_for_workers(1, timeout=60)
+                    env_seen = list(c.run(lambda: (os.environ.get("MALLOC_TRIM_THRESHOLD_"),
+                                                   os.environ.get("OPENBLAS_NUM_THREADS"))).values())
                 break
             except (OSError, TimeoutError):
                 if time.monotonic() > deadline:
                     raise
                 time.sleep(0.5)
+        assert env_seen == [(None, "1")]
         run_campaign(TRAJ, TIMES, CASES, tmp_path / "remote", scheduler=address, chunk_cases=BLOCK_CASES)
         assert _table(tmp_path / "remote").equals(_table(reference[0]))
     finally:

@@ -38,8 +38,8 @@ def add_parser(sub) -> None:
     where.add_argument("--workers", type=positive_int, metavar="N",
                        help="worker processes of the local cluster (default: the cores)")
     where.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="use a running Dask scheduler")
-    p.add_argument("--chunk-cases", type=positive_int, default=250, metavar="K",
-                   help="cases per task (rounded to blocks of 50; the results do not depend on it)")
+    p.add_argument("--chunk-cases", type=positive_int, metavar="K",
+                   help="cases per task (default 1000, rounded to blocks of 50; the results do not depend on it)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUT", help="output folder")
     p.add_argument("--force", action="store_true",
                    help="write into a folder holding files the workbench did not write (they stay)")
@@ -96,7 +96,7 @@ def _figures(summary: dict, out: Path, force: bool) -> None:
 def run(args) -> int:
     from workbench.cli.margins import _filters
     from workbench.io.atomic import check_output_folder
-    from workbench.launch_vehicle.campaign import parse_times, run_campaign
+    from workbench.launch_vehicle.campaign import DEFAULT_CHUNK_CASES, parse_times, run_campaign
 
     times = parse_times(args.times)
     check_output_folder(args.output, force=args.force)
@@ -105,7 +105,8 @@ def run(args) -> int:
         changes["delay_s"] = args.delay_s
     result = run_campaign(args.vehicle, times, args.cases, args.output, seed=args.seed, **_filters(args.filters),
                           autopilot_changes=changes, workers=args.workers, scheduler=args.scheduler,
-                          chunk_cases=args.chunk_cases, force=args.force, progress=_Progress(args.quiet))
+                          chunk_cases=args.chunk_cases or DEFAULT_CHUNK_CASES, force=args.force,
+                          progress=_Progress(args.quiet))
     if not args.no_figures:
         _figures(result.to_dict(), args.output, args.force)
     print(result.table())

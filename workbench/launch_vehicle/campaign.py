@@ -64,14 +64,17 @@ from workbench.launch_vehicle.loop import open_loop
 from workbench.launch_vehicle.margins import Criteria
 from workbench.launch_vehicle.vehicle import read_vehicle
 
-__all__ = ["RIGID_MARGINS", "BLOCK_CASES", "parse_times", "run_campaign", "CampaignResult", "chunk_margins"]
+__all__ = ["RIGID_MARGINS", "BLOCK_CASES", "DEFAULT_CHUNK_CASES", "parse_times", "run_campaign", "CampaignResult",
+           "chunk_margins", "local_cluster"]
 
 RIGID_MARGINS = {"aero_gain_margin": ("dB", "aero_gain_margin_db"), "rigid_gain_margin": ("dB", "rigid_gain_margin_db"),
                  "rigid_phase_margin": ("deg", "rigid_phase_margin_deg"), "delay_margin": ("s", "delay_margin_s")}
 FORMAT_VERSION = 1
 BLOCK_CASES = 50
 """Cases per vectorized analysis (:func:`chunk_margins`); a chunk holds whole blocks."""
-DEFAULT_CHUNK_CASES = 250
+DEFAULT_CHUNK_CASES = 1000
+"""Cases per task by default: one task is about 0.7 s of work on a quiet core, so Dask's few
+milliseconds per task are under 1 %, and a killed campaign loses at most one task per worker."""
 
 
 def parse_times(text: str) -> np.ndarray:
@@ -241,14 +244,41 @@ def _client(workers, scheduler, client):
     """(client, cluster-to-close) for the three ways of running."""
     if client is not None:
         return client, None
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     if scheduler:
         return Client(scheduler), None
-    n = workers or (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count())
-    cluster = LocalCluster(n_workers=int(n), threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=40)
+    cluster = local_cluster(workers)
     return Client(cluster), cluster
+
+
+def local_cluster(workers: int | None = None):
+    """The local Dask cluster a campaign starts: ``workers`` processes (default: the cores this
+    process may use), one thread each, no dashboard.
+
+    Dask's nanny starts every worker with ``MALLOC_TRIM_THRESHOLD_=65536`` (its
+    ``distributed.nanny.pre-spawn-environ``), which makes glibc hand memory back to the system
+    after every few small arrays: the vectorized analysis allocates thousands of them per block
+    and ran 17 to 30 % slower on such a worker than in process (measured by
+    ``benchmarks/bench_campaign.py``).  This cluster's workers keep glibc's default (dynamic)
+    threshold and still get one BLAS/OpenMP thread.  Workers started by hand (``dask worker``)
+    get Dask's setting unless the environment says otherwise (README).
+
+    Returns
+    -------
+    distributed.LocalCluster
+        Close it (or use it as a context manager) when done.
+    """
+    import dask
+    from distributed import LocalCluster
+
+    n = workers or (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()) or 1
+    environ = {k: v for k, v in dict(dask.config.get("distributed.nanny.pre-spawn-environ", {})).items()
+               if k != "MALLOC_TRIM_THRESHOLD_"}
+    environ.update({"OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1, "OPENBLAS_NUM_THREADS": 1})
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+        return LocalCluster(n_workers=int(n), threads_per_worker=1, processes=True, dashboard_address=None,
+                            silence_logs=40)
 
 
 def _write_chunk(folder, chunk: _Chunk, cols: dict) -> None:

@@ -49,6 +49,7 @@ from workbench.io._toml import TomlTable, read_toml
 from workbench.io.limits import MAX_DESIGN_ORDER, MAX_DESIGN_STARTS, MAX_DISPERSION_CASES, MAX_SECTIONS, MAX_WORKERS
 from workbench.io.resources import shipped_root
 from workbench.io.sct_hdf5 import read_sct
+from workbench.launch_vehicle.campaign import DEFAULT_CHUNK_CASES
 from workbench.launch_vehicle.margins import Criteria
 from workbench.launch_vehicle.vehicle import read_vehicle
 
@@ -128,7 +129,7 @@ class CampaignSettings:
     times: str
     cases: int
     data: Path
-    chunk_cases: int = 250
+    chunk_cases: int = DEFAULT_CHUNK_CASES
     workers: int | None = None
     scheduler: str | None = None
 
@@ -528,7 +529,7 @@ def _campaign(doc: _Table, path: Path, name: str) -> CampaignSettings:
                        f"({vehicle.trajectory.start_s:g} to {vehicle.trajectory.stop_s:g} s)")
     settings = CampaignSettings(vehicle_path, times, ct.integer("cases", lo=1),
                                 Path(ct.text("data", f"reports/{name}_campaign")),
-                                ct.integer("chunk_cases", 250, lo=1), ct.integer("workers", None, lo=1),
+                                ct.integer("chunk_cases", DEFAULT_CHUNK_CASES, lo=1), ct.integer("workers", None, lo=1),
                                 ct.text("scheduler", None))
     ct.finish()
     return settings
