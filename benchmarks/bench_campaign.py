@@ -16,7 +16,10 @@ modes, 50 Hz autopilot), default dispersion.
    ``MALLOC_TRIM_THRESHOLD_=65536`` removed, which made a worker 17 to 30 % slower than this
    process; ``--dask-malloc`` keeps it, to show the difference).
    The workers are warmed first (imports, compiled kernels), as on a running cluster.
-3. **The full campaign** (``--full``): 151 flight times x 1,000 cases = 151,000 analyses,
+3. **Memory** (``--memory``): the peak resident memory of the campaign's own process and of its
+   worker, each campaign in a fresh interpreter, at 1,000 and at 20,000 cases of one flight time:
+   flat in the number of cases when the results stream to Parquet chunk by chunk.
+4. **The full campaign** (``--full``): 151 flight times x 1,000 cases = 151,000 analyses,
    ``run_campaign`` from a cold start (the local cluster is started and stopped inside the
    timing) -> wall time.
 
@@ -85,6 +88,26 @@ def on_cluster(times, cases, workers, root, chunk_cases, dask_malloc=False) -> f
         return time.perf_counter() - t0
 
 
+def _peak_memory(cases: int, root: Path) -> tuple[float, float]:
+    """(this process, the worker) peak resident MiB of a one-time ``cases`` campaign, measured in a
+    fresh interpreter (``ru_maxrss`` of itself and of its waited-for children)."""
+    import json
+    import subprocess
+    import sys
+
+    code = ("import json, resource, sys\n"
+            "from workbench.launch_vehicle.campaign import run_campaign\n"
+            "if __name__ == '__main__':\n"
+            f"    run_campaign({str(TRAJ)!r}, [64.0], {cases}, {str(root / f'mem{cases}')!r}, workers=1)\n"
+            "    print(json.dumps([resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,\n"
+            "                      resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss]))\n")
+    script = root / f"mem{cases}.py"
+    script.write_text(code)
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, check=True)
+    me, child = json.loads(out.stdout.strip().splitlines()[-1])
+    return me / 1024, child / 1024
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--times", type=int, default=6, help="flight times of the rate runs")
@@ -93,6 +116,7 @@ def main() -> None:
     ap.add_argument("--dask-malloc", action="store_true",
                     help="also one worker with Dask's MALLOC_TRIM_THRESHOLD_ (the setting local_cluster removes)")
     ap.add_argument("--full", action="store_true", help="also the 151 x 1,000 campaign")
+    ap.add_argument("--memory", action="store_true", help="also the peak memory at 1,000 and 20,000 cases")
     ap.add_argument("--full-cases", type=int, default=1000)
     args = ap.parse_args()
     times = np.linspace(8.0, 120.0, args.times)
@@ -118,6 +142,11 @@ def main() -> None:
             print(f"campaign, 1 worker with Dask's MALLOC_TRIM_THRESHOLD_=65536: {td:.1f} s, {n / td:.0f} "
                   f"analyses/s ({100 * (td / t1 - 1):.0f} % slower than local_cluster's worker)")
         print(f"load average after: {os.getloadavg()[0]:.1f}")
+        if args.memory:
+            for c in (1000, 20000):
+                me, child = _peak_memory(c, root)
+                print(f"memory, 1 flight time x {c} cases: campaign process {me:.0f} MiB, worker {child:.0f} MiB "
+                      f"(peak resident)")
         if args.full:
             ft = np.linspace(4.0, 120.0, 151)
             t0 = time.perf_counter()
