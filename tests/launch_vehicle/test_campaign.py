@@ -225,3 +225,27 @@ def test_the_figures_of_a_summary(tmp_path):
     paths = campaign_figures(summary, tmp_path)
     assert [p.name for p in paths] == ["margin_rigid_phase_margin.png", "unstable_fraction.png"]
     assert all(p.stat().st_size > 1000 for p in paths)
+
+
+def test_a_numerical_fault_on_a_worker_names_the_file_and_flight_time(monkeypatch, tmp_path):
+    """A QZ failure inside a task (extreme parameters) is one InputFileError naming the vehicle file,
+    the flight time and the cases, not a bare error from a worker (in-process workers, so that the
+    patched LAPACK reaches them)."""
+    import scipy.linalg.lapack
+    from distributed import Client, LocalCluster
+
+    from workbench.core.errors import InputFileError
+
+    real = scipy.linalg.lapack.dggev
+
+    def failing(*args, **kwargs):
+        out = list(real(*args, **kwargs))
+        out[-1] = 7                                          # LAPACK info: the QZ iteration failed
+        return tuple(out)
+    monkeypatch.setattr(scipy.linalg.lapack, "dggev", failing)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None,
+                      silence_logs=40) as cluster, Client(cluster) as client:
+        with pytest.raises(InputFileError) as info:
+            run_campaign(TRAJ, [64.0], 10, tmp_path / "out", client=client)
+    msg = str(info.value)
+    assert msg.startswith(f"{TRAJ}: flight_time_s 64 (cases 0 to 9): the plant's zeros cannot be computed"), msg

@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from workbench.core.errors import ValidationError
+from workbench.core.errors import InputFileError, ValidationError
 from workbench.io.atomic import atomic_directory, incremental_directory, note_input
 from workbench.io.numbers import finite_or_none as _num
 from workbench.launch_vehicle.autopilot import PDAutopilot
@@ -390,7 +390,8 @@ def run_campaign(vehicle, times_s, cases: int, out, *, seed: int = 0, spec: Disp
                           "rate_per_s": rate, "eta_s": left / rate if rate > 0 else None})
         report(None)
         if todo:
-            _compute(folder, todo, fts, aps, crits, spec, seed, workers, scheduler, client, grid, report)
+            _compute(folder, todo, fts, aps, crits, spec, seed, workers, scheduler, client, grid, report,
+                     vehicle_path)
         summary = _merge(folder, plan, times_s, cases, seed, spec, veh, fts)
         summary["chunks"] = {"total": len(plan), "reused": reused, "computed": len(todo)}
         folder.write_json("summary.json", summary)
@@ -399,7 +400,7 @@ def run_campaign(vehicle, times_s, cases: int, out, *, seed: int = 0, spec: Disp
     return CampaignResult(summary, Path(folder.path), reused, len(todo))
 
 
-def _compute(folder, todo, fts, aps, crits, spec, seed, workers, scheduler, client, grid, report):
+def _compute(folder, todo, fts, aps, crits, spec, seed, workers, scheduler, client, grid, report, vehicle_path):
     from distributed import as_completed
 
     cl, cluster = _client(workers, scheduler, client)
@@ -416,7 +417,11 @@ def _compute(folder, todo, fts, aps, crits, spec, seed, workers, scheduler, clie
             futures.append(fut)
         for fut in as_completed(futures):
             c = owner[fut.key]
-            cols = fut.result()
+            try:
+                cols = fut.result()
+            except ValidationError as exc:      # a numerical fault of this vehicle: name the file and time
+                raise InputFileError(vehicle_path, f"flight_time_s {c.time_s:g} (cases {c.start} to {c.stop - 1})",
+                                     str(exc)) from None
             fut.release()
             _write_chunk(folder, c, cols)
             report(c)
