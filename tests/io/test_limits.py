@@ -162,3 +162,25 @@ def test_a_filter_whose_zpk_gain_overflows_is_written_without_zpk_and_read_back(
     assert "zpk" not in json.loads((tmp_path / "big.json").read_text())
     back = read_filter(tmp_path / "big.json")
     assert back.sections[0].num[0] == 1e300 and back.sections[0].den[0] == 1e-300
+
+
+@pytest.mark.parametrize("where", ["stat", "open"])
+def test_an_unreadable_file_is_one_line_exit_2(tmp_path, monkeypatch, capsys, where):
+    """``chmod 000`` does not stop root (CI runs as root), so the refusal is made here by the
+    system call failing with EACCES, at the stat or at the open."""
+    import errno
+
+    from workbench.cli.main import main
+
+    vehicle = tmp_path / "vehicle.toml"
+    vehicle.write_bytes(model_path("vehicles/large_booster_seed000.toml").read_bytes())
+    real = getattr(limits.os, where)
+
+    def denied(path, *args, **kwargs):
+        if str(path) == str(vehicle):
+            raise PermissionError(errno.EACCES, "Permission denied", str(path))
+        return real(path, *args, **kwargs)
+    monkeypatch.setattr(limits.os, where, denied)
+    rc = main(["margins", str(vehicle), "--time", "max_q"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and err == [f"workbench: error: {vehicle}: permission denied"], err
