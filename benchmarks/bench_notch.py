@@ -1,10 +1,12 @@
 """Notch designer benchmark (issue 18): a single N = 4 design of all 5 paths, and the whole auto study.
 
 1. All 5 sensor paths of the generic fighter at N = 4 sections: the designer
-   (compiled kernels, one BLAS thread, paths in 2 forked workers) against the
-   designer as it was before issue 18 (``method="reference"``: the same algorithm in
-   numpy, paths one after the other, BLAS threads as they are), in the same run.
-   Prints both wall times, the ratio and each path's lag for both.
+   (compiled kernels, one BLAS thread, starts screened by successive halving, paths in
+   2 forked workers) against the designer as it was before issue 18
+   (``method="reference"``: numpy, every start screened for the same number of rounds,
+   paths one after the other, BLAS threads as they are), in the same run.  Prints both
+   wall and CPU times (the machine is shared: the CPU ratio is the steadier one), the
+   ratios and each path's lag for both.
 2. ``--study``: the whole auto study (all five paths, N = 1..8 extended to 16, the
    lag budget, the 2-start default, as ``workbench notch ... --sections auto``) and
    the margins with the chosen filters.  The reference study took 21 minutes on a
@@ -36,10 +38,23 @@ from workbench.notch.design import design_filters  # noqa: E402
 from workbench.notch.envelope import path_envelopes  # noqa: E402
 from workbench.notch.spec import NotchSpec  # noqa: E402
 
-# the reference auto study (docs/notch.md, before issue 18: commit 9b2374c, 21 min wall on a quiet
-# 2-core machine): chosen N and its lag (deg) per path
+# the auto study before the screening by successive halving (docs/notch.md: commit 46972ce, 65 min
+# wall on the shared 2-core machine at a load average of 7-17; the numpy designer before it, commit
+# 9b2374c, 21 min on a quiet one): chosen N and its lag (deg) per path
 REFERENCE_STUDY_S = 21 * 60.0
-REFERENCE_CHOSEN = {"q": (14, 2.896), "nz": (6, 0.635), "p": (9, 1.332), "r": (6, 2.373), "ny": (4, 1.655)}
+REFERENCE_CHOSEN = {"q": (14, 2.886), "nz": (6, 0.635), "p": (9, 1.330), "r": (6, 2.375), "ny": (4, 1.655)}
+
+
+def cpu_s() -> float:
+    """User + system CPU seconds of this process and its finished children (the forked workers)."""
+    import resource
+    a, b = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
+
+
+def load() -> str:
+    import os
+    return f"load average {os.getloadavg()[0]:.1f}"
 
 
 def main(argv=None) -> None:
@@ -62,12 +77,15 @@ def main(argv=None) -> None:
     def ours():
         results["compiled"] = design_filters(envs, n, spec, workers=args.workers)
 
+    c0 = cpu_s()
     t_ours = median_time(ours, repeat=args.repeat)
-    t0 = time.perf_counter()
+    c_ours = (cpu_s() - c0) / (args.repeat + 1)
+    t0, c0 = time.perf_counter(), cpu_s()
     results["reference"] = design_filters(envs, n, spec, method="reference")
-    t_ref = time.perf_counter() - t0
-    print(f"design of {len(envs)} paths at N = {n}: designer {t_ours:.2f} s (median of {args.repeat}), "
-          f"reference {t_ref:.2f} s, ratio {t_ref / t_ours:.1f}x")
+    t_ref, c_ref = time.perf_counter() - t0, cpu_s() - c0
+    print(f"design of {len(envs)} paths at N = {n} ({load()}): designer {t_ours:.2f} s wall (median of "
+          f"{args.repeat}), {c_ours:.1f} s CPU; reference {t_ref:.2f} s wall, {c_ref:.1f} s CPU; ratio "
+          f"{t_ref / t_ours:.1f}x wall, {c_ref / c_ours:.1f}x CPU")
     cols = ["compiled", "reference"]
     if args.finite_difference:
         t0 = time.perf_counter()
@@ -89,12 +107,13 @@ def _study(data, envs, spec, workers) -> None:
     from workbench.notch.study import LagBudget, section_study
     from workbench.notch.verify import verify_margins
 
-    t0 = time.perf_counter()
+    t0, c0, l0 = time.perf_counter(), cpu_s(), load()
     study = section_study(envs, 8, spec, extend_to=16, lag_budget=LagBudget(15, 0.5), workers=workers)
-    t_study = time.perf_counter() - t0
+    t_study, c_study = time.perf_counter() - t0, cpu_s() - c0
     check = verify_margins(data, study.design_at().filters)
-    print(f"\nauto study (5 paths, N = 1..8 extended to 16, lag budget, 2 starts): {t_study:.1f} s wall; "
-          f"reference {REFERENCE_STUDY_S:.0f} s (recorded, docs/notch.md), ratio {REFERENCE_STUDY_S / t_study:.1f}x")
+    print(f"\nauto study (5 paths, N = 1..8 extended to 16, lag budget, 2 starts; {l0} at the start, "
+          f"{load()} at the end): {t_study:.1f} s wall, {c_study:.0f} s CPU; reference "
+          f"{REFERENCE_STUDY_S:.0f} s (recorded, docs/notch.md), ratio {REFERENCE_STUDY_S / t_study:.1f}x")
     print(study.table())
     print(f"\n{'path':<6}{'N':>4}{'lag deg':>10}{'ref N':>7}{'ref lag':>9}{'diff':>8}  below Bode?")
     for p, ds in study.designs.items():

@@ -72,7 +72,7 @@ import numpy as np
 from workbench.core.errors import ValidationError
 from workbench.io.limits import MAX_SECTIONS
 from workbench.notch.envelope import PathEnvelope, path_envelopes
-from workbench.notch.optimizer import _optimise
+from workbench.notch.optimizer import _optimise, _Run
 from workbench.notch.problem import _PathProblem
 from workbench.notch.result import NotchDesign, PathDesign, _finish
 from workbench.notch.sections import U_MIN
@@ -90,8 +90,31 @@ from workbench.notch.starts import (
 __all__ = ["design_path", "design_pool", "design_filters", "METHODS"]
 
 _HOP_JITTERS = 4          # jitters screened per basin-hopping step
-# "compiled": the designer (compiled kernels, one BLAS thread); "reference": the same algorithm in
-# numpy with the BLAS threads as they are (the designer before issue 18, kept for the benchmark)
+_SCREEN_KEEP = 4          # compiled screening: the starts still running at its last stage
+
+
+def _halving(rounds: int, n: int, keep_last: int) -> list[tuple[int, int]]:
+    """The compiled screening's stages ``(rounds, starts kept after)`` for ``n`` starts: every start
+    ``rounds // 3`` rounds, the best third (at least ``keep_last``) as many again, the best ``keep_last``
+    the rest, so that the survivors have run ``rounds`` rounds as every start does in the reference."""
+    a = max(1, rounds // 3)
+    b = max(0, min(a, rounds - a))
+    mid = min(n, max(keep_last, math.ceil(n / 3)))
+    stages = [(a, mid)]
+    if b:
+        stages.append((b, min(mid, keep_last)))
+    if rounds - a - b > 0:
+        stages.append((rounds - a - b, min(mid, keep_last)))
+    stages[-1] = (stages[-1][0], min(n, keep_last))
+    return stages
+
+
+def _theta(x):
+    """A screened start's point (a :class:`PathDesign` from the reference screening, else the array)."""
+    return x.theta if isinstance(x, PathDesign) else x
+# "compiled": the designer (compiled kernels, one BLAS thread, screening by successive halving);
+# "reference": the designer before issue 18 (numpy, BLAS threads as they are, every start screened
+# for the same number of rounds), kept for the benchmark
 METHODS = ("compiled", "reference")
 
 
@@ -123,19 +146,23 @@ def design_path(envelope: PathEnvelope, n_sections: int, spec: NotchSpec | None 
     regions (:mod:`workbench.notch.starts`), its cluster structure and the greedy
     deficit placement; with ``warm`` (one or several ``N - 1`` designs, nested study) also each of
     them plus one near-identity section at each of the three places of largest
-    Bode-weighted over-attenuation and each with every section split in two.  Every start gets a short run
-    (``spec.max_rounds // 4`` exchange rounds, an infeasible start first goes
-    through the restoration of :mod:`workbench.notch.optimizer`); the best two and the best envelope-structure start
-    are run to convergence; then ``spec.n_starts - 1`` basin-hopping steps (deterministic
-    jitters of the best, seed ``spec.seed``, screened by short runs, the best
-    finished).  Returns the feasible result with the least true lag, else the
+    Bode-weighted over-attenuation and each with every section split in two.  The starts are
+    screened by short runs (an infeasible start first goes through the restoration of
+    :mod:`workbench.notch.optimizer`): in the compiled designer by successive halving (every
+    start ``short // 3`` exchange rounds, ``short = spec.max_rounds // 4``; the best third
+    continued as many rounds again; the best four continued to ``short`` rounds in all), in the
+    reference every start ``short`` rounds; the best two and the best envelope-structure
+    start are run to convergence; then ``spec.n_starts - 1`` basin-hopping steps (four
+    deterministic jitters of the best, seed ``spec.seed``, each screened ``short`` rounds, the
+    best finished).  Returns the feasible result with the least true lag, else the
     one closest to feasible (``feasible`` False, see :meth:`workbench.notch.result.PathDesign.message`);
     in the nested study never worse than the best ``warm`` design (plus one inactive section when no start
     beats it).  ``analytic=False`` uses finite
     differences (benchmark baseline only).  ``method`` (:data:`METHODS`): ``"compiled"``
     evaluates gains and lag with :mod:`workbench.notch._kernels` under one BLAS thread (the
-    result does not depend on the thread setting); ``"reference"`` is the numpy version of the
-    same algorithm (benchmark comparison).
+    result does not depend on the thread setting) and screens by successive halving;
+    ``"reference"`` is the designer before issue 18 (numpy, every start screened ``short``
+    rounds; benchmark comparison).
     """
     return design_pool(envelope, n_sections, spec, warm=warm, analytic=analytic, method=method)[0]
 
@@ -179,16 +206,37 @@ def _design_pool(envelope, n_sections, spec, warm, analytic, compiled) -> list[P
         res = _finish(prob, theta, iters, tried)
         return key(res, prob), res
 
-    screened = [run(s, short) for s in starts]
+    def screen(thetas, keep_last):
+        """Short runs of ``thetas``: every one ``short`` rounds (reference), or successive halving
+        (compiled: all a few rounds, the better part continued, the best ``keep_last`` to ``short``)."""
+        nonlocal iters, tried
+        if not compiled:
+            return [run(s, short) for s in thetas]
+        runs = [_Run(_PathProblem(envelope, spec, _domains(s, spec), compiled), s, analytic) for s in thetas]
+        tried += len(runs)
+        alive = list(range(len(runs)))
+        for rounds, keep in _halving(short, len(runs), keep_last):
+            for i in alive:
+                runs[i].advance(rounds)
+            alive = sorted(alive, key=lambda i: runs[i].key())[:keep]
+        out = []
+        for r in runs:
+            theta, it = r.finish() if r.rounds >= short or r.done else (r.best if r.best is not None else r.theta,
+                                                                        0)
+            iters += r.iters + it
+            out.append((r.key(), theta))
+        return out
+
+    screened = screen(starts, _SCREEN_KEEP)
     order = sorted(range(len(starts)), key=lambda i: screened[i][0])
     # to convergence: the best two, and the best cold start (the envelope's own structure) for diversity
     cold = min(range(len(starts) - len(cold_starts), len(starts)), key=lambda i: screened[i][0])
     finals = order[:2] + ([cold] if cold not in order[:2] else [])
-    done = [run(screened[i][1].theta) for i in finals]
+    done = [run(_theta(screened[i][1])) for i in finals]
     best_key, best = min(done, key=lambda kr: kr[0])
     for _ in range(max(spec.n_starts - 1, 0)):      # basin hopping: jitters screened, the best one finished
-        hops = sorted((run(_jitter(best.theta, rng), short) for _ in range(_HOP_JITTERS)), key=lambda kr: kr[0])
-        cand = run(hops[0][1].theta)
+        hops = screen([_jitter(best.theta, rng) for _ in range(_HOP_JITTERS)], _HOP_JITTERS)
+        cand = run(_theta(min(hops, key=lambda kr: kr[0])[1]))
         done.append(cand)
         if cand[0] < best_key:
             best_key, best = cand

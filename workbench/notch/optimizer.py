@@ -177,72 +177,120 @@ def _optimise(prob: _PathProblem, theta0, analytic: bool = True, max_rounds: int
     while they reduce the violation verified on the dense grid.  From a
     verified-feasible point, a phase-2 (least lag) step is accepted only if it
     verifies feasible; otherwise the points it violated join the active set and
-    the trust region shrinks.  Stops when the lag no longer improves.
+    the trust region shrinks.  Stops when the lag no longer improves (or after
+    ``max_rounds``, default ``spec.max_rounds``).  Returns ``(theta, iterations)``.
     """
-    spec = prob.spec
-    theta = prob.clip(np.array(theta0, float))
-    act, iters, radius = None, 0, 1.0
-    best, best_lag, stalls, accepted = None, math.inf, 0, False
-    prob.set_grid(prob.grid_with_sections(theta))
-    if prob.max_violation(theta) > spec.tolerance_db:
-        cand, it = _restore(prob, theta, analytic=analytic)
-        iters += it
-        prob.set_grid(prob.grid_with_sections(cand))
-        if prob.max_violation(cand) < prob.max_violation(theta):
-            theta = cand
-    for _ in range(spec.max_rounds if max_rounds is None else max_rounds):
+    run = _Run(prob, theta0, analytic)
+    run.advance(prob.spec.max_rounds if max_rounds is None else max_rounds)
+    return run.finish()
+
+
+class _Run:
+    """One start of :func:`_optimise`, resumable: :meth:`advance` runs more exchange rounds, :meth:`key`
+    ranks the run as it stands, :meth:`finish` returns the result.
+
+    ``_Run(p, t).advance(a).advance(b)`` is the same computation as ``advance(a + b)``: the
+    designer's screening (successive halving, :mod:`workbench.notch.design`) continues the
+    promising starts where they stand instead of running every start the same number of rounds.
+    """
+
+    def __init__(self, prob: _PathProblem, theta0, analytic: bool = True):
+        spec = prob.spec
+        self.prob, self.analytic = prob, analytic
+        theta = prob.clip(np.array(theta0, float))
+        self.act: _ActiveSet | None = None
+        self.iters, self.radius, self.rounds = 0, 1.0, 0
+        self.best, self.best_lag, self.stalls, self.accepted = None, math.inf, 0, False
+        self.done = False
         prob.set_grid(prob.grid_with_sections(theta))
-        act = _ActiveSet(prob, theta, act)
+        if prob.max_violation(theta) > spec.tolerance_db:
+            cand, it = _restore(prob, theta, analytic=analytic)
+            self.iters += it
+            prob.set_grid(prob.grid_with_sections(cand))
+            if prob.max_violation(cand) < prob.max_violation(theta):
+                theta = cand
+        self.theta = theta
+        self._key: tuple | None = None
+
+    def advance(self, rounds: int) -> _Run:
+        """Up to ``rounds`` more exchange rounds (none once the run has stopped)."""
+        for _ in range(rounds):
+            if self.done:
+                break
+            self.rounds += 1
+            self._key = None
+            if not self._round():
+                self.done = True
+        return self
+
+    def key(self) -> tuple:
+        """``(0, lag)`` when a verified-feasible point was reached (the best one), else ``(1, violation)``."""
+        if self._key is None:
+            if self.best is not None:
+                self._key = (0, float(self.best_lag))
+            else:
+                prob = self.prob
+                prob.set_grid(prob.grid_with_sections(self.theta))
+                self._key = (1, float(prob.max_violation(self.theta)))
+        return self._key
+
+    def _round(self) -> bool:
+        """One exchange round; False when the run stops."""
+        prob, spec, analytic = self.prob, self.prob.spec, self.analytic
+        theta, radius = self.theta, self.radius
+        prob.set_grid(prob.grid_with_sections(theta))
+        act = self.act = _ActiveSet(prob, theta, self.act)
         viol = prob.max_violation(theta)
         if viol > spec.tolerance_db:
             cand, it = _slsqp(prob, act, theta, phase1=True, radius=radius, analytic=analytic)
-            iters += it
+            self.iters += it
             prob.set_grid(prob.grid_with_sections(cand))
             if prob.max_violation(cand) < viol - 1e-6:
-                theta, radius = cand, min(2 * radius, 1.0)
+                self.theta, self.radius = cand, min(2 * radius, 1.0)
             else:
-                act = _ActiveSet(prob, cand, act)
-                radius *= 0.5
-                if radius < 1e-3:
-                    break
-            continue
+                self.act = _ActiveSet(prob, cand, act)
+                self.radius = radius * 0.5
+                if self.radius < 1e-3:
+                    return False
+            return True
         lag = prob.lag(theta)[0]
-        if lag < best_lag:
-            best, best_lag = theta, lag
+        if lag < self.best_lag:
+            self.best, self.best_lag = theta, lag
         cand, it = _slsqp(prob, act, theta, phase1=False, radius=radius, analytic=analytic)
-        iters += it
+        self.iters += it
         prob.set_grid(prob.grid_with_sections(cand))
         if prob.max_violation(cand) <= spec.tolerance_db:
             cand_lag = prob.lag(cand)[0]
-            stalls = stalls + 1 if cand_lag > best_lag - 1e-3 else 0
-            radius = min(2 * radius, 1.0) if accepted else radius   # grow after two good steps in a row
-            theta, accepted = cand, True
-            if cand_lag < best_lag:
-                best, best_lag = cand, cand_lag
-            if stalls >= 2:
-                break
-        else:
-            act = _ActiveSet(prob, cand, act)      # the violated points join the set
-            # and the step is projected back on the feasible set (cheap), kept if it still gains
-            fixed, it = _restore(prob, cand, margin_db=0.002, analytic=analytic)
-            iters += it
-            prob.set_grid(prob.grid_with_sections(fixed))
-            if prob.max_violation(fixed) <= spec.tolerance_db:
-                fixed_lag = prob.lag(fixed)[0]
-                if fixed_lag < best_lag - 1e-4:
-                    theta, best, best_lag, stalls = fixed, fixed, fixed_lag, 0
-                    continue
-            radius, accepted = 0.5 * radius, False   # retry from theta in a smaller region
-            if radius < 1e-3:
-                break
-    theta = theta if best is None else best
-    prob.set_grid(prob.grid_with_sections(theta))
-    # last: back inside the design limits on the verification grid where the active set missed a few
-    # thousandths of a dB (a cheap projection, no effect when already inside)
-    if prob.max_violation(theta) <= spec.tolerance_db:
-        inside, it = _restore(prob, theta, margin_db=0.0, analytic=analytic)
-        prob.set_grid(prob.grid_with_sections(inside))
-        if prob.max_violation(inside) <= prob.max_violation(theta) + 1e-9:
-            theta, iters = inside, iters + it
+            self.stalls = self.stalls + 1 if cand_lag > self.best_lag - 1e-3 else 0
+            self.radius = min(2 * radius, 1.0) if self.accepted else radius   # grow after two good steps
+            self.theta, self.accepted = cand, True
+            if cand_lag < self.best_lag:
+                self.best, self.best_lag = cand, cand_lag
+            return self.stalls < 2
+        self.act = _ActiveSet(prob, cand, act)      # the violated points join the set
+        # and the step is projected back on the feasible set (cheap), kept if it still gains
+        fixed, it = _restore(prob, cand, margin_db=0.002, analytic=analytic)
+        self.iters += it
+        prob.set_grid(prob.grid_with_sections(fixed))
+        if prob.max_violation(fixed) <= spec.tolerance_db:
+            fixed_lag = prob.lag(fixed)[0]
+            if fixed_lag < self.best_lag - 1e-4:
+                self.theta, self.best, self.best_lag, self.stalls = fixed, fixed, fixed_lag, 0
+                return True
+        self.radius, self.accepted = 0.5 * radius, False   # retry from theta in a smaller region
+        return self.radius >= 1e-3
+
+    def finish(self):
+        """``(theta, iterations)``: the best verified-feasible point (else the last), projected inside."""
+        prob, spec = self.prob, self.prob.spec
+        theta, iters = (self.theta if self.best is None else self.best), self.iters
         prob.set_grid(prob.grid_with_sections(theta))
-    return theta, iters
+        # last: back inside the design limits on the verification grid where the active set missed a few
+        # thousandths of a dB (a cheap projection, no effect when already inside)
+        if prob.max_violation(theta) <= spec.tolerance_db:
+            inside, it = _restore(prob, theta, margin_db=0.0, analytic=self.analytic)
+            prob.set_grid(prob.grid_with_sections(inside))
+            if prob.max_violation(inside) <= prob.max_violation(theta) + 1e-9:
+                theta, iters = inside, iters + it
+            prob.set_grid(prob.grid_with_sections(theta))
+        return theta, iters

@@ -1,0 +1,38 @@
+"""The compiled designer's screening: resumable exchange runs and the successive-halving stages (issue 18)."""
+
+import numpy as np
+import pytest
+
+from tests.notch.test_kernels import _envelope
+from workbench.notch.design import _halving
+from workbench.notch.optimizer import _optimise, _Run
+from workbench.notch.problem import _PathProblem
+from workbench.notch.spec import NotchSpec
+from workbench.notch.starts import _cluster_start, _domains
+
+
+@pytest.mark.parametrize("rounds, n, keep", [(10, 39, 4), (10, 5, 4), (10, 4, 4), (2, 9, 4), (3, 12, 1), (1, 7, 2)])
+def test_halving_survivors_run_every_round_of_the_reference_screening(rounds, n, keep):
+    stages = _halving(rounds, n, keep)
+    assert sum(r for r, _ in stages) == rounds                  # the survivors: as many rounds as every start had
+    kept = [k for _, k in stages]
+    assert kept == sorted(kept, reverse=True) and kept[-1] == min(n, keep)
+    assert kept[0] <= n and all(r >= 1 for r, _ in stages)
+
+
+def test_a_run_continued_is_the_run_in_one_go():
+    env = _envelope("q", ((9.0, 0.15), (17.0, 0.1)))
+    spec = NotchSpec(n_starts=1, max_rounds=12)
+    theta0 = _cluster_start(env, 2)
+
+    def prob():
+        return _PathProblem(env, spec, _domains(theta0, spec))
+
+    whole, it_whole = _optimise(prob(), theta0, max_rounds=7)
+    run = _Run(prob(), theta0)
+    run.advance(2).advance(3)
+    key_mid = run.key()
+    run.advance(2)
+    parts, it_parts = run.finish()
+    assert np.array_equal(whole, parts) and it_whole == it_parts
+    assert run.key() <= key_mid                                   # the ranking key never gets worse
