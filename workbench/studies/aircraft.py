@@ -44,7 +44,7 @@ from workbench.notch.design import design_path
 from workbench.notch.envelope import path_envelopes
 from workbench.notch.result import NotchDesign
 from workbench.notch.spec import NotchSpec
-from workbench.notch.study import LagBudget, SectionStudy
+from workbench.notch.study import DEFAULT_EXTEND_TO, LagBudget, section_study
 from workbench.notch.verify import verify_margins
 from workbench.report import (
     Check,
@@ -197,17 +197,21 @@ def run_aircraft_study(study, progress):
     spec = NotchSpec(crossover_hz=s.crossover_hz, sample_rate_hz=s.sample_rate_hz, analog_above_hz=s.analog_above_hz,
                      n_starts=s.starts, seed=study.seed)
     envs = {e.name: e for e in path_envelopes(chosen_env, spec.crossover_hz, outputs)}
-    study_designs = {}
-    with progress.bar(f"aircraft: number-of-sections study (N = 1..{s.max_sections})",
+    # the study of `workbench notch --sections auto` (seed 001 III.C, Fig. 6): nested designs with the
+    # beam, the lag budget, the paths in parallel, and -- where N is the rule's -- the extension of a path
+    # the rule has not frozen by max_sections
+    auto = s.sections == "auto"
+    extend_to = max(DEFAULT_EXTEND_TO, s.max_sections) if auto else None
+    cap = f", extended up to {extend_to}" if extend_to else ""
+    with progress.bar(f"aircraft: number-of-sections study (N = 1..{s.max_sections}{cap})",
                       len(s.study_paths) * s.max_sections) as bar:
-        for name in s.study_paths:
-            ds = []
-            for n in range(1, s.max_sections + 1):
-                ds.append(design_path(envs[name], n, spec, warm=ds[-1] if ds else None))
+        def advanced(path, design):
+            if design.n_sections <= s.max_sections:
                 bar.advance()
-            study_designs[name] = ds
-    sstudy = SectionStudy(study_designs, spec, s.min_improvement_deg,
-                          lag_budget=None if s.lag_budget is None else LagBudget(*s.lag_budget))
+        sstudy = section_study([envs[name] for name in s.study_paths], s.max_sections, spec,
+                               min_improvement_deg=s.min_improvement_deg, progress=advanced, extend_to=extend_to,
+                               lag_budget=None if s.lag_budget is None else LagBudget(*s.lag_budget))
+    study_designs = sstudy.designs
     wanted = {}
     for name in outputs:
         n = s.sections[name] if isinstance(s.sections, dict) else s.sections
@@ -340,8 +344,11 @@ def _report(study, s, data, band, unfiltered, envelopes, table, chosen_env, envs
     budget = ("" if s.lag_budget is None else
               f" and whose lag is within the budget (Bode limit + max({s.lag_budget[0]:g} %, {s.lag_budget[1]:g} "
               "deg); a path that no N studied brings within it: the rule alone)")
+    ext = sstudy.extend_to
     sec5 = [Paragraph(f"Each studied path designed with N = 1..{s.max_sections} sections, nested (the N design "
-                      "starts from the N - 1 design plus one section); the rule picks the smallest N at which one "
+                      "starts from the best N - 1 designs plus one section)"
+                      + (f", a path whose N the rule has not frozen there continued up to N = {ext}" if ext else "")
+                      + "; the rule picks the smallest N at which one "
                       f"more section gains less than {s.min_improvement_deg:g} deg (seed 001 III.C){budget}."),
             Figure(plot_phase_lag_study(sstudy, wanted), "Phase lag at the crossover against the number of sections "
                    "(seed 001 Fig. 6 style); square: the N the rule picks, diamond: the N flown.",
