@@ -148,10 +148,11 @@ def design_path(envelope: PathEnvelope, n_sections: int, spec: NotchSpec | None 
     them plus one near-identity section at each of the three places of largest
     Bode-weighted over-attenuation and each with every section split in two.  The starts are
     screened by short runs (an infeasible start first goes through the restoration of
-    :mod:`workbench.notch.optimizer`): in the compiled designer by successive halving (every
-    start ``short // 3`` exchange rounds, ``short = spec.max_rounds // 4``; the best third
-    continued as many rounds again; the best four continued to ``short`` rounds in all), in the
-    reference every start ``short`` rounds; the best two and the best envelope-structure
+    :mod:`workbench.notch.optimizer`): in the compiled designer, when there are more than eight
+    (the warm starts of the nested study), by successive halving (every start ``short // 3``
+    exchange rounds, ``short = spec.max_rounds // 4``; the best third continued as many rounds
+    again; the best four continued to ``short`` rounds in all), otherwise (and in the reference)
+    every start ``short`` rounds; the best two and the best envelope-structure
     start are run to convergence; then ``spec.n_starts - 1`` basin-hopping steps (four
     deterministic jitters of the best, seed ``spec.seed``, each screened ``short`` rounds, the
     best finished).  Returns the feasible result with the least true lag, else the
@@ -210,7 +211,7 @@ def _design_pool(envelope, n_sections, spec, warm, analytic, compiled) -> list[P
         """Short runs of ``thetas``: every one ``short`` rounds (reference), or successive halving
         (compiled: all a few rounds, the better part continued, the best ``keep_last`` to ``short``)."""
         nonlocal iters, tried
-        if not compiled:
+        if not compiled or len(thetas) <= 2 * keep_last:   # a few starts (a cold design): every one in full
             return [run(s, short) for s in thetas]
         runs = [_Run(_PathProblem(envelope, spec, _domains(s, spec), compiled), s, analytic) for s in thetas]
         tried += len(runs)
