@@ -90,15 +90,17 @@ from workbench.notch.starts import (
 __all__ = ["design_path", "design_pool", "design_filters", "METHODS"]
 
 _HOP_JITTERS = 4          # jitters screened per basin-hopping step
+_FIRST_DIV = 5            # compiled screening: every start ``short // 5`` rounds before the first cut
 _SCREEN_KEEP = 4          # compiled screening: the starts still running at its last stage
 
 
 def _halving(rounds: int, n: int, keep_last: int) -> list[tuple[int, int]]:
     """The compiled screening's stages ``(rounds, starts kept after)`` for ``n`` starts: every start
-    ``rounds // 3`` rounds, the best third (at least ``keep_last``) as many again, the best ``keep_last``
-    the rest, so that the survivors have run ``rounds`` rounds as every start does in the reference."""
-    a = max(1, rounds // 3)
-    b = max(0, min(a, rounds - a))
+    ``rounds // 5`` rounds, the best third (at least ``keep_last``) ``rounds // 3`` more, the best
+    ``keep_last`` the rest (2, 3 and 5 of 10), so that the survivors have run ``rounds`` rounds as every
+    start does in the reference."""
+    a = max(1, rounds // _FIRST_DIV)
+    b = max(0, min(rounds // 3, rounds - a))
     mid = min(n, max(keep_last, math.ceil(n / 3)))
     stages = [(a, mid)]
     if b:
@@ -149,9 +151,9 @@ def design_path(envelope: PathEnvelope, n_sections: int, spec: NotchSpec | None 
     Bode-weighted over-attenuation and each with every section split in two.  The starts are
     screened by short runs (an infeasible start first goes through the restoration of
     :mod:`workbench.notch.optimizer`): in the compiled designer, when there are more than eight
-    (the warm starts of the nested study), by successive halving (every start ``short // 3``
-    exchange rounds, ``short = spec.max_rounds // 4``; the best third continued as many rounds
-    again; the best four continued to ``short`` rounds in all), otherwise (and in the reference)
+    (the warm starts of the nested study), by successive halving (every start ``short // 5``
+    exchange rounds, ``short = spec.max_rounds // 4``; the best third continued ``short // 3``
+    rounds more; the best four continued to ``short`` rounds in all), otherwise (and in the reference)
     every start ``short`` rounds; the best two and the best envelope-structure
     start are run to convergence; then ``spec.n_starts - 1`` basin-hopping steps (four
     deterministic jitters of the best, seed ``spec.seed``, each screened ``short`` rounds, the
