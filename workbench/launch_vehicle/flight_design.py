@@ -143,7 +143,7 @@ def _phase_window(rp: RatePathLoop, mode: str, target_deg: float, need_deg: floa
 
 def _time_rows(ft: FlightTime, crit: Criteria, *, mode: str, phi_b_deg: float, u: float,
                window_margin_deg: float, eq9_windows: bool, rate_gain_db: float,
-               rigid_need_deg: float) -> tuple[list[Row], dict]:
+               rigid_need_deg: float, aero_need_db: float, rigid_hold_db: float | None) -> tuple[list[Row], dict]:
     label = ft.name
     rows: list[Row] = []
     ap = _base_autopilot(ft)
@@ -178,19 +178,50 @@ def _time_rows(ft: FlightTime, crit: Criteria, *, mode: str, phi_b_deg: float, u
     # the rigid-body phase budget: the largest constant lag at the flown passband gain that keeps
     # the rigid phase margin rigid_need_deg above its criterion, placed at that loop's crossover
     k = 10 ** (rate_gain_db / 20)
+    hold_db = rate_gain_db - (rigid_hold_db or 0.0)
     lags = np.arange(0.0, -60.1, -0.5)
-    bl = rp.margins(None, k * np.exp(1j * np.radians(lags)))
+    bl = rp.margins(None, 10 ** (hold_db / 20) * np.exp(1j * np.radians(lags)))
     slack = bl.rigid_phase_margin_deg - crit.rigid_phase_margin_deg
     ok = np.isfinite(slack) & (slack >= rigid_need_deg)
     if ok[0]:
         j = int(np.argmin(ok)) - 1 if not ok.all() else ok.size - 1
         f_c = float(bl.rigid_pm_frequency_hz[j])
+        if rigid_hold_db is not None:
+            rows.append(Row("gain", hold_db, None, band_hz=(f_c / 1.1, f_c * 1.1), source="rigid",
+                            rationale=f"{label} rigid body: the gain at least {hold_db:+.2f} dB about the crossover"))
         rows.append(Row("phase", float(lags[j]), None, frequency_hz=f_c, source="rigid",
-                        rationale=f"{label} rigid body: at {rate_gain_db:+.2f} dB a lag of {-lags[j]:.1f} deg at the "
+                        rationale=f"{label} rigid body: at {hold_db:+.2f} dB a lag of {-lags[j]:.1f} deg at the "
                                   f"crossover {f_c:.4g} Hz leaves {slack[j]:.2f} deg above the "
                                   f"{crit.rigid_phase_margin_deg:g} deg phase margin (unfiltered "
                                   f"{float(bm.rigid_phase_margin_deg[0]):.2f} deg)"))
+    # the aero (gain-reduction) margin: the least constant lag at the flown passband gain that gives it
+    # aero_need_db above its criterion, at that loop's aero crossing, with the gain held there
+    lags = np.arange(0.0, -40.1, -0.5)
+    ba = rp.margins(None, k * np.exp(1j * np.radians(lags)))
+    slack = ba.aero_gain_margin_db - crit.aero_gain_margin_db
+    if np.isfinite(slack[0]) and slack[0] < aero_need_db:
+        ok = np.isfinite(slack) & (slack >= aero_need_db)
+        if ok.any():
+            j = int(np.argmax(ok))
+            f_a = float(ba.aero_frequency_hz[j])
+            why = (f"{label} aero: at {rate_gain_db:+.2f} dB a lag of {-lags[j]:.1f} deg at the aero crossing "
+                   f"{f_a:.4g} Hz gives {slack[j]:+.2f} dB above the {crit.aero_gain_margin_db:g} dB aero gain "
+                   f"margin (none: {float(bm.aero_gain_margin_db[0]):.2f} dB)")
+            rows.append(Row("phase", None, float(lags[j]), frequency_hz=f_a, source="aero", rationale=why))
+            rows.append(Row("gain", rate_gain_db - 0.1, None, band_hz=(f_a / 1.25, f_a * 1.25), source="aero",
+                            rationale=why + "; the gain held there"))
     return rows, info
+
+
+def _merge_band(rows: list[Row], what: str) -> list[Row]:
+    """Gain rows -> one row over the union of their bands at the tightest bounds."""
+    if not rows:
+        return []
+    los = [r.lo for r in rows if r.lo is not None]
+    his = [r.hi for r in rows if r.hi is not None]
+    return [Row("gain", max(los) if los else None, min(his) if his else None,
+                band_hz=(min(r.band_hz[0] for r in rows), max(r.band_hz[1] for r in rows)), source=rows[0].source,
+                rationale=f"{what} ({len(rows)} times: {'; '.join(r.rationale.split(':')[0] for r in rows)})")]
 
 
 def _merge_gain_stab(rows: list[Row]) -> list[Row]:
@@ -212,7 +243,7 @@ def _merge_gain_stab(rows: list[Row]) -> list[Row]:
 def _merge_phase(rows: list[Row], tol: float) -> list[Row]:
     """Phase rows of one source within ``tol`` (relative) in frequency -> one row: the
     intersection of their bounds, at the highest frequency of the group for a lag budget
-    (min only), else at their mean frequency."""
+    (min only), at the lowest for a least lag (max only), else at their mean frequency."""
     out: list[Row] = []
     for src in dict.fromkeys(r.source for r in rows):
         group: list[Row] = []
@@ -227,7 +258,8 @@ def _merge_phase(rows: list[Row], tol: float) -> list[Row]:
                 if lo is not None and hi is not None and lo > hi:      # no intersection: keep them apart
                     out += group
                 else:
-                    f = group[-1].frequency_hz if hi is None else float(np.mean([g.frequency_hz for g in group]))
+                    f = (group[-1].frequency_hz if hi is None else group[0].frequency_hz if lo is None
+                         else float(np.mean([g.frequency_hz for g in group])))
                     why = group[0].rationale if len(group) == 1 else \
                         f"{len(group)} rows merged ({'; '.join(g.rationale for g in group)})"
                     out.append(Row("phase", lo, hi, frequency_hz=f, source=src, rationale=why))
@@ -238,8 +270,8 @@ def _merge_phase(rows: list[Row], tol: float) -> list[Row]:
 def flight_rows(vehicle: Vehicle, times=None, *, base: Requirements | None = None, drop_base_phase=(),
                 eq9_mode: str = "bending_1", phi_b_deg: float = -360.0, frequency_uncertainty: float = 0.1,
                 window_margin_deg: float = 15.0, merge_tolerance: float = 0.02, eq9_windows: bool = False,
-                rate_gain_db: float = 0.0, rigid_need_deg: float = 1.5,
-                criteria: Criteria | None = None) -> tuple[list[Row], dict]:
+                rate_gain_db: float = 0.0, rigid_need_deg: float = 1.5, aero_need_db: float = 0.15,
+                rigid_hold_db: float | None = None, criteria: Criteria | None = None) -> tuple[list[Row], dict]:
     """The vehicle-derived rows at every time (module docstring, step 1), merged, with the
     base set's rows (``drop_base_phase``: indices of base phase rows the derived ones replace).
     Returns (rows, {time label: rate-path loop of the unfiltered vehicle})."""
@@ -251,10 +283,15 @@ def flight_rows(vehicle: Vehicle, times=None, *, base: Requirements | None = Non
         crit = criteria or Criteria.from_mapping(ft.criteria, ft.source_path or "<vehicle>", "criteria")
         rows, info = _time_rows(ft, crit, mode=eq9_mode, phi_b_deg=phi_b_deg, u=frequency_uncertainty,
                                 window_margin_deg=window_margin_deg, eq9_windows=eq9_windows,
-                                rate_gain_db=rate_gain_db, rigid_need_deg=rigid_need_deg)
+                                rate_gain_db=rate_gain_db, rigid_need_deg=rigid_need_deg,
+                                aero_need_db=aero_need_db, rigid_hold_db=rigid_hold_db)
         derived += rows
         loops[label] = info["rate_path"]
     gains = _merge_gain_stab([r for r in derived if r.source == "gain_stab"])
+    gains += _merge_band([r for r in derived if r.source == "aero" and r.kind == "gain"],
+                         "aero gain margin: the passband gain held at the aero crossings")
+    gains += _merge_band([r for r in derived if r.source == "rigid" and r.kind == "gain"],
+                         "rigid phase margin: the passband gain held about the crossovers")
     phases = _merge_phase([r for r in derived if r.kind == "phase"], merge_tolerance)
     return _base_rows(base, drop_base_phase) + phases + gains, loops
 
@@ -300,6 +337,7 @@ class FlightDesign:
     rounds: list[DesignRound] = field(default_factory=list)
     unreachable: list[str] = field(default_factory=list)
     seconds: float = 0.0
+    unfiltered_aero: dict = field(default_factory=dict)   # label -> (aero gain margin dB, Hz, criterion dB), no filter
 
     @property
     def passed(self) -> bool:
@@ -362,12 +400,18 @@ def design_for_flight(vehicle: Vehicle, times=None, *, base: Requirements | None
     rows, loops = flight_rows(vehicle, times, base=base, drop_base_phase=drop_base_phase, rate_gain_db=gain_db,
                               **row_options)
     sample = next(iter(loops.values())).sample_time_s
+    aero = {}
+    for lab, rp in loops.items():
+        b0 = rp.margins(None, [1.0])
+        aero[lab] = (float(b0.aero_gain_margin_db[0]), float(b0.aero_frequency_hz[0]), rp.criteria.aero_gain_margin_db)
     order_list = sorted(int(o) for o in orders)
     oi = 0
     rounds: list[DesignRound] = []
     unreachable: list[str] = []
     label_time = dict(times)
     best = None
+    good_rows: list[Row] | None = None          # the rows of the last design that met every row
+    last_cuts: list[list[Row]] = []
     for k in range(max_rounds):
         t0 = time.perf_counter()
         while True:
@@ -379,53 +423,87 @@ def design_for_flight(vehicle: Vehicle, times=None, *, base: Requirements | None
         flown = scaled_filter(res.filter, gain_db, name=name or "whole-flight rate filter")
         req = rows_requirements(rows, sample, name=name, order=order_list[oi])
         report = evaluate(req, flown)
+        if not report.passed and good_rows is not None:
+            # the last cuts made the rows infeasible at every order: back to the rows that worked, with the
+            # cut of the worst failing margin only (the others wait for the next round)
+            rounds.append(DesignRound(k, order_list[oi], gain_db, False, 0, len(times), (),
+                                      ("rows infeasible: rejected " + "; ".join(c.rationale for g in last_cuts
+                                                                                 for c in g),),
+                                      time.perf_counter() - t0))
+            say(f"round {k}: order {order_list[oi]}: the cut rows are infeasible, back to the previous rows")
+            if len(last_cuts) <= 1:
+                break
+            last_cuts = last_cuts[:1]
+            rows = _replace_cuts(good_rows, last_cuts[0])
+            continue
         ver = verify_on_vehicle(flown, vehicle, times)
         failing = []
-        cuts: list[Row] = []
+        groups: list[list[Row]] = []
+        placed: dict[str, list[float]] = {}
+        candidates = []
         for tv, mres in zip(ver.times, ver.results, strict=True):
-            for key, (val, _unit, reqd, ok) in tv.margins.items():
-                if ok or key == "delay_margin":
-                    continue
-                failing.append(f"{tv.time_label}: {key} {val - reqd:+.2f}")
-                f_m = _margin_frequency(mres, key)
-                if f_m is None or not math.isfinite(f_m):
-                    unreachable.append(f"round {k}: {tv.time_label} {key}: no frequency to place a row")
-                    continue
-                need = need_deg if _unit == "deg" else need_db
-                mode = _mode_kind(mres, key)
-                # a gain-stabilized mode is attenuated, never raised; a phase-stabilized one is moved in phase only
-                gains = (np.arange(-4.0, 0.01, 0.25) if mode == "gain" else np.zeros(1) if mode == "phase"
-                         else None)
-                box = margin_box(_loop(loops, vehicle, tv.time_label, label_time), flown, key, need, gains_db=gains,
-                                 phases_deg=np.arange(-60.0, 60.1, 2.5) if mode == "phase" else None)
-                if box.gain_db is None:
-                    unreachable.append(f"round {k}: {tv.time_label} {key}: no constant change within +-2 dB, "
-                                       f"+-30 deg reaches {need:g} (best slack {box.slack:+.2f})")
-                    continue
-                h = complex(flown.response(np.array([f_m]))[0])
-                g0, p0 = 20 * math.log10(abs(h)), math.degrees(np.angle(h))
-                why = f"cut {k}: {tv.time_label} {key} {val - reqd:+.2f} at {f_m:.4g} Hz"
-                if box.phase_deg:
-                    lo, hi = (p0 + box.phase_deg, None) if box.phase_deg > 0 else (None, p0 + box.phase_deg)
-                    cuts.append(Row("phase", lo, hi, frequency_hz=f_m, source="cut",
-                                    rationale=f"{why}: phase {'>=' if lo is not None else '<='} "
-                                              f"{(lo if lo is not None else hi):.1f} deg"))
-                if box.gain_db:
-                    g = g0 + box.gain_db
-                    lo, hi = (g, None) if box.gain_db > 0 else (None, g)
-                    cuts.append(Row("gain", lo, hi, band_hz=(f_m / 1.05, f_m * 1.05), source="cut",
-                                    rationale=f"{why}: gain {'>=' if lo is not None else '<='} {g:.2f} dB"))
+            for key, (val, unit, reqd, ok) in tv.margins.items():
+                if not ok and key != "delay_margin":
+                    failing.append(f"{tv.time_label}: {key} {val - reqd:+.2f}")
+                    candidates.append(((val - reqd) / (5.0 if unit == "deg" else 1.0), tv, mres, key, val, unit,
+                                       reqd))
+        for _, tv, mres, key, val, unit, reqd in sorted(candidates, key=lambda c: c[0]):
+            f_m = _margin_frequency(mres, key)
+            if f_m is None or not math.isfinite(f_m):
+                unreachable.append(f"round {k}: {tv.time_label} {key}: no frequency to place a row")
+                continue
+            if any(math.isclose(f_m, f, rel_tol=0.03) for f in placed.get(key, [])):
+                continue        # the worst time of this margin near this frequency has its cut already
+            need = need_deg if unit == "deg" else need_db
+            mode = _mode_kind(mres, key)
+            # a gain-stabilized mode is attenuated, never raised; a phase-stabilized one is moved in phase only
+            gains = (np.arange(-4.0, 0.01, 0.25) if mode == "gain" else
+                     np.zeros(1) if mode == "phase" else None)
+            box = margin_box(_loop(loops, vehicle, tv.time_label, label_time), flown, key, need, gains_db=gains,
+                             phases_deg=np.arange(-60.0, 60.1, 2.5) if gains is not None and gains.size == 1
+                             else None)
+            if box.gain_db is None:
+                unreachable.append(f"round {k}: {tv.time_label} {key}: no constant change of the filter response "
+                                   f"reaches {need:g} (best slack {box.slack:+.2f})")
+                continue
+            placed.setdefault(key, []).append(f_m)
+            h = complex(flown.response(np.array([f_m]))[0])
+            g0, p0 = 20 * math.log10(abs(h)), math.degrees(np.angle(h))
+            why = f"cut {k}: {tv.time_label} {key} {val - reqd:+.2f} at {f_m:.4g} Hz"
+            group = []
+            # the model point holds where the slack depends on the response: bound each coordinate on the side
+            # that loses slack, at the model point (a coordinate the margin does not depend on stays free)
+            if box.phase_sign:
+                b = p0 + box.phase_deg
+                lo, hi = (b, None) if box.phase_sign > 0 else (None, b)
+                group.append(Row("phase", lo, hi, frequency_hz=f_m, source="cut",
+                                 rationale=f"{why}: phase {'>=' if lo is not None else '<='} {b:.1f} deg"))
+            if box.gain_sign:
+                g = g0 + box.gain_db
+                lo, hi = (g, None) if box.gain_sign > 0 else (None, g)
+                group.append(Row("gain", lo, hi, band_hz=(f_m / 1.05, f_m * 1.05), source="cut",
+                                 rationale=f"{why}: gain {'>=' if lo is not None else '<='} {g:.2f} dB"))
+            if group:
+                groups.append(group)
+        cuts = [c for g in groups for c in g]
         rounds.append(DesignRound(k, order_list[oi], gain_db, report.passed, sum(t.passed for t in ver.times),
                                   len(ver.times), tuple(failing), tuple(c.rationale for c in cuts),
                                   time.perf_counter() - t0))
         verdict = "PASS" if report.passed else "FAIL"
         say(f"round {k}: order {order_list[oi]}, rate gain {gain_db:+.2f} dB, rows {verdict},"
             f" {rounds[-1].times_passed}/{len(ver.times)} times pass")
-        best = FlightDesign(flown, req, list(rows), gain_db, res, report, ver, rounds, unreachable)
+        cand = FlightDesign(flown, req, list(rows), gain_db, res, report, ver, rounds, unreachable,
+                            unfiltered_aero=aero)
+        if best is None or (report.passed, sum(t.passed for t in ver.times)) >= \
+                (best.report.passed, sum(t.passed for t in best.verification.times)):
+            best = cand
         if report.passed and ver.passed:
             break
-        if not cuts:
-            break
+        if not cuts or (not report.passed and good_rows is None):
+            break           # nothing to cut, or a design that misses its own rows: cuts from it would mislead
+        if report.passed:
+            good_rows = list(rows)
+        last_cuts = groups
         rows = _replace_cuts(rows, cuts)
     assert best is not None
     best.seconds = time.perf_counter() - t_start

@@ -121,6 +121,8 @@ class MarginBox:
     phase_deg: float | None
     slack: float
     slack0: float
+    gain_sign: int = 0          # +1: the slack grows with the gain there, -1: it falls, 0: flat or unknown
+    phase_sign: int = 0         # the same for the phase
 
 
 def margin_box(rp: RatePathLoop, filt: Filter | None, margin: str, need: float = 0.0, *,
@@ -140,4 +142,20 @@ def margin_box(rp: RatePathLoop, filt: Filter | None, margin: str, need: float =
         return MarginBox(margin, None, None, float(np.nanmax(slack)), float(slack[i0]))
     dist = np.where(ok, np.abs(G.ravel()) + DB_PER_DEG * np.abs(P.ravel()), np.inf)
     k = int(np.argmin(dist))
-    return MarginBox(margin, float(G.ravel()[k]), float(P.ravel()[k]), float(slack[k]), float(slack[i0]))
+    S = np.where(np.isfinite(slack), slack, np.nan).reshape(G.shape)
+    a, b = np.unravel_index(k, G.shape)
+
+    def sign(axis):
+        n = S.shape[axis]
+        idx = [a, b]
+        lo_i, hi_i = max(idx[axis] - 1, 0), min(idx[axis] + 1, n - 1)
+        if lo_i == hi_i:
+            return 0
+        idx[axis] = hi_i
+        up = S[tuple(idx)]
+        idx[axis] = lo_i
+        dn = S[tuple(idx)]
+        d = up - dn
+        return 0 if not np.isfinite(d) or abs(d) < 1e-9 else int(np.sign(d))
+    return MarginBox(margin, float(G.ravel()[k]), float(P.ravel()[k]), float(slack[k]), float(slack[i0]),
+                     sign(0), sign(1))

@@ -51,6 +51,7 @@ from workbench.io.resources import shipped_root
 from workbench.io.sct_hdf5 import read_sct
 from workbench.launch_vehicle.margins import Criteria
 from workbench.launch_vehicle.vehicle import read_vehicle
+from workbench.studies.flight_settings import FlightSettings, parse_flight
 
 __all__ = ["Study", "LaunchVehicleSettings", "AircraftSettings", "StudyOutcome", "read_study", "parse_study",
            "resolve_input", "display_path", "STUDY_KINDS"]
@@ -93,6 +94,7 @@ class LaunchVehicleSettings:
     dispersion: dict = field(default_factory=dict)   # DispersionSpec fields
     criteria: dict | None = None
     disk: DiskSettings = DiskSettings()
+    flight: FlightSettings | None = None      # [flight]: one filter for the whole flight (issue 19)
 
 
 @dataclass(frozen=True)
@@ -373,8 +375,12 @@ def _launch_vehicle(doc: _Table, path: Path) -> LaunchVehicleSettings:
         raise dt.error("order", f"must be even, got {order}")
     starts = dt.integer("starts", None, lo=1, hi=MAX_DESIGN_STARTS)
     workers = dt.integer("workers", None, lo=1, hi=MAX_WORKERS)
-    margins_filter = dt.text("margins_filter", "eq9", choices=("eq9", "table1"))
+    margins_filter = dt.text("margins_filter", "eq9", choices=("eq9", "table1", "flight"))
     dt.finish()
+    flight = (parse_flight(doc.sub("flight"), len(base.phase), MAX_DESIGN_ORDER, MAX_DESIGN_STARTS)
+              if doc.has("flight") else None)
+    if margins_filter == "flight" and flight is None:
+        raise dt.error("margins_filter", "\"flight\" needs a [flight] table")
 
     st = doc.sub("dispersion")
     d_times = check_times(st, "flight_times", ())
@@ -402,7 +408,7 @@ def _launch_vehicle(doc: _Table, path: Path) -> LaunchVehicleSettings:
         criteria = dict(raw)
     return LaunchVehicleSettings(vehicle_path, flight_times, table1, eq9_times, mode, phi_b, tol, replace, drop,
                                  order, starts, workers, margins_filter, d_times, cases, spec, criteria,
-                                 _disk(doc))
+                                 _disk(doc), flight)
 
 
 def _disk(doc: _Table) -> DiskSettings:

@@ -61,6 +61,14 @@ from workbench.report import (
 )
 from workbench.studies.common import StudyOutcome, display_path
 from workbench.studies.findings import COLOUR_NOTE, Explanation, findings_blocks
+from workbench.studies.launch_vehicle_flight import (
+    acceptance,
+    acceptance_rows,
+    flight_section,
+    flown_design,
+    run_flight,
+    verification_rows,
+)
 
 __all__ = ["run_launch_vehicle_study", "derived_requirements", "margin_rows", "dispersion_rows", "Eq9Target"]
 
@@ -323,16 +331,19 @@ def run_launch_vehicle_study(study, progress):
             designs[key] = design_filter(req, s.order, s.starts, seed, s.workers)
             bar.advance()
     names = {"eq9": "Eq. 9 filter", "table1": "Table 1 filter"}
+    flight = run_flight(study, s, vehicle, table1, progress) if s.flight is not None else None
+    if flight is not None:          # one filter for the whole flight (issue 19)
+        designs["flight"], names["flight"] = flown_design(flight), "whole-flight filter"
     for key, res in designs.items():
         res.filter = res.filter.with_name(f"{names[key]} ({study.name})", res.filter.metadata)
     chosen = designs[s.margins_filter].filter
 
     # 5: margins with each filter, and dispersions with the chosen one
     filtered = {t: {} for t in s.flight_times}
-    with progress.bar("launch vehicle: margins with the filters", 2 * len(s.flight_times)) as bar:
+    with progress.bar("launch vehicle: margins with the filters", len(designs) * len(s.flight_times)) as bar:
         for t in s.flight_times:
             filtered[t]["none"] = unfiltered[t]
-            for key in ("eq9", "table1"):
+            for key in designs:
                 ap = dataclasses.replace(base_ap[t], rate_filter=designs[key].filter)
                 filtered[t][names[key]] = vehicle_margins(times[t], ap, crit[t])
                 bar.advance()
@@ -356,14 +367,23 @@ def run_launch_vehicle_study(study, progress):
         summary += margin_rows(filtered[t][chosen_name][0], f"{t}, {chosen_name}: ")
     for t, (disp, _, _) in dispersions.items():
         summary += dispersion_rows(disp, f"{t}, dispersed: ")
+    acc = {}
+    if flight is not None:
+        summary[:0] = list(summary_rows(flight.report, prefix="whole-flight filter: ")) + verification_rows(flight)
+        if s.margins_filter == "flight":
+            acc = {t: acceptance(d[0], s.flight.acceptance_fraction) for t, d in dispersions.items()}
+            summary += acceptance_rows(acc)
 
     report = _report(study, vehicle, s, targets, table1, derived, designs, names, chosen_name, unfiltered,
                      filtered, dispersions, crit, summary)
+    if flight is not None:
+        report = dataclasses.replace(report, sections=tuple(report.sections) + (
+            flight_section(flight, acc, s.flight.acceptance_fraction, _requirements_table),))
     return StudyOutcome(report, {"targets": targets, "derived_requirements": derived, "designs": designs,
                                  "unfiltered": {t: v[0] for t, v in unfiltered.items()},
                                  "filtered": {t: {k: v[0] for k, v in d.items()} for t, d in filtered.items()},
                                  "dispersions": {t: v[0] for t, v in dispersions.items()},
-                                 "chosen_filter": chosen})
+                                 "chosen_filter": chosen, "flight": flight})
 
 
 _GOVERNS = {

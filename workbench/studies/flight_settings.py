@@ -1,0 +1,53 @@
+"""The ``[flight]`` table of a launch-vehicle study: one bending filter for the whole flight.
+
+Keys (docs/studies.md): ``times`` (at least this many analysed flight times, default 20),
+``orders`` (even orders tried lowest first, ``auto``; default ``[8, 10, 12]``), ``starts``
+(default 8), ``max_rounds`` (design-verify-cut rounds, default 8), ``rate_gain_db`` (the
+flown filter's passband gain; default from the requirement set's passband rows),
+``need_db`` / ``need_deg`` (slack a cut asks for), ``drop_phase_rows`` (base phase rows the
+vehicle-derived ones replace), ``acceptance_fraction`` (of dispersed cases that must meet each
+criterion, default 0.99).  See :mod:`workbench.launch_vehicle.flight_design`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["FlightSettings", "parse_flight"]
+
+
+@dataclass(frozen=True)
+class FlightSettings:
+    """The choices of the whole-flight filter design (``[flight]``)."""
+
+    times: int = 20
+    orders: tuple[int, ...] = (8, 10, 12)
+    starts: int = 8
+    max_rounds: int = 8
+    rate_gain_db: float | None = None
+    need_db: float = 0.2
+    need_deg: float = 1.5
+    drop_phase_rows: tuple[int, ...] = ()
+    acceptance_fraction: float = 0.99
+
+
+def parse_flight(t, n_base_phase: int, max_order: int, max_starts: int) -> FlightSettings:
+    """``[flight]`` from a study table ``t`` (the study reader's checked table: ``integer``,
+    ``number``, ``numbers``, ``indices``, ``has``, ``error``, ``finish``)."""
+    times = t.integer("times", 20, lo=1, hi=200)
+    orders = tuple(int(o) for o in t.numbers("orders", (8.0, 10.0, 12.0), lo=2.0))
+    for o in orders:
+        if o != int(o) or int(o) % 2 or int(o) > max_order:
+            raise t.error("orders", f"every order must be an even integer from 2 to {max_order}, got {o:g}")
+    starts = t.integer("starts", 8, lo=1, hi=max_starts)
+    rounds = t.integer("max_rounds", 8, lo=1, hi=50)
+    gain = t.number("rate_gain_db", lo=-6.0, hi=6.0) if t.has("rate_gain_db") else None
+    need_db = t.number("need_db", 0.2, lo=0.0, hi=6.0)
+    need_deg = t.number("need_deg", 1.5, lo=0.0, hi=30.0)
+    drop = t.indices("drop_phase_rows")
+    for i in drop:
+        if i >= n_base_phase:
+            raise t.error("drop_phase_rows", f"the requirement set has phase rows 0..{n_base_phase - 1}, not {i}")
+    frac = t.number("acceptance_fraction", 0.99, lo=0.0, hi=1.0)
+    t.finish()
+    return FlightSettings(times, orders, starts, rounds, gain, need_db, need_deg, drop, frac)

@@ -1,0 +1,180 @@
+"""The whole-flight pieces of the launch-vehicle study (issue 19): one bending filter designed to
+vehicle-derived rows at every analysed flight time (:func:`workbench.launch_vehicle.flight_design.design_for_flight`),
+its verification on the vehicle at every time, and the dispersion acceptance rule.
+
+:func:`run_flight` designs and verifies; :func:`flown_design` gives the flown filter as a
+:class:`~workbench.bending_filter.design.FilterDesignResult` for the study's design sections;
+:func:`verification_rows` and :func:`acceptance_rows` are summary rows; :func:`flight_section`
+the report section (rows, rounds, per-time margins, dispersion acceptance and its paragraph).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from workbench.bending_filter.design import FilterDesignResult
+from workbench.core.filters import Filter
+from workbench.core.realization import round_sections
+from workbench.core.requirements import evaluate
+from workbench.launch_vehicle.dispersions import DispersionResult
+from workbench.launch_vehicle.flight_design import FlightDesign, design_for_flight
+from workbench.launch_vehicle.flight_requirements import analysis_times
+from workbench.report import Paragraph, Section, SummaryRow, Table
+
+__all__ = ["run_flight", "flown_design", "verification_rows", "acceptance", "acceptance_rows", "flight_section"]
+
+
+def run_flight(study, s, vehicle, table1, progress) -> FlightDesign:
+    """Design the whole-flight filter of study ``study`` (settings ``s``, ``s.flight``) for
+    ``vehicle`` on top of ``table1`` and verify it at every analysed time."""
+    f = s.flight
+    times = analysis_times(vehicle, f.times)
+    with progress.bar(f"launch vehicle: whole-flight filter ({len(times)} flight times)", f.max_rounds) as bar:
+        def say(msg):
+            bar.advance()
+        fd = design_for_flight(vehicle, times, base=table1, drop_base_phase=f.drop_phase_rows, orders=f.orders,
+                               starts=f.starts, seed=study.seed, max_rounds=f.max_rounds, need_db=f.need_db,
+                               need_deg=f.need_deg, rate_gain_db=f.rate_gain_db,
+                               name=f"Whole-flight filter ({study.name})", progress=say)
+    return fd
+
+
+def flown_design(fd: FlightDesign) -> FilterDesignResult:
+    """The design result of the *flown* filter: its rows (``fd.requirements``) evaluated on it,
+    in double and after float32 rounding of its sections (gains kept); the search log and the
+    word-length study are those of the designed (DC-normalized) filter."""
+    f32 = Filter(round_sections(list(fd.filter.sections), "float32", keep_dc_gain=True))
+    return dataclasses.replace(fd.design, requirements=fd.requirements, filter=fd.filter, report=fd.report,
+                               float32_report=evaluate(fd.requirements, f32))
+
+
+def verification_rows(fd: FlightDesign, prefix: str = "whole flight") -> list[SummaryRow]:
+    """One row per analysed time: the least slack of every margin there (PASS: every margin met
+    and the closed loop stable)."""
+    rows = []
+    for t in fd.verification.times:
+        v = t.margins[t.worst_name]
+        failing = [k for k, m in t.margins.items() if not m[3]]
+        rows.append(SummaryRow(f"{prefix}, {t.time_label} ({t.flight_time_s:g} s): least margin slack",
+                               float(t.worst_slack), v[1], 0.0, float(t.worst_slack), ">=", t.worst_name,
+                               bool(t.passed), "closed loop " + ("stable" if t.closed_loop_stable else "UNSTABLE")
+                               + (f"; failing: {', '.join(failing)}" if failing else "")))
+    return rows
+
+
+def acceptance(disp: DispersionResult, fraction: float) -> list[dict]:
+    """Per criterion of the verdict (and the closed loop): the fraction of dispersed cases that
+    meet it, the worst case, and whether ``fraction`` of the cases meet it (the closed loop:
+    none unstable)."""
+    v, st = disp.verdict, disp.stability
+    slack = disp.margins.margin_slack()
+    n = disp.cases.n
+    out = []
+    for r, name in enumerate(v.rows):
+        ok = v.row_pass[:, r]
+        s = slack.get(name)
+        worst = int(np.argmin(s)) if s is not None else int(np.argmin(ok))
+        out.append({"criterion": name, "fraction": float(np.mean(ok)), "failed": int(n - ok.sum()),
+                    "worst_case": worst, "worst_slack": float(s[worst]) if s is not None else None,
+                    "required_fraction": fraction, "passed": bool(np.mean(ok) >= fraction)})
+    bad = int(np.sum(~st.stable))
+    out.append({"criterion": "closed loop stable", "fraction": 1 - bad / n, "failed": bad,
+                "worst_case": int(np.argmax(st.max_pole)), "worst_slack": None, "required_fraction": 1.0,
+                "passed": bad == 0})
+    return out
+
+
+def acceptance_rows(acc: dict, prefix: str = "dispersed") -> list[SummaryRow]:
+    """Summary rows of the acceptance rule per flight time ``acc = {time: acceptance(...)}``."""
+    rows = []
+    for t, items in acc.items():
+        for a in items:
+            rows.append(SummaryRow(f"{prefix}, {t}: {a['criterion']} met", 100 * a["fraction"], "% of cases",
+                                   100 * a["required_fraction"], 100 * (a["fraction"] - a["required_fraction"]),
+                                   ">=", f"worst case {a['worst_case']}", bool(a["passed"]),
+                                   f"{a['failed']} cases fail" + (f", worst slack {a['worst_slack']:+.2f}"
+                                                                  if a["worst_slack"] is not None else "")))
+    return rows
+
+
+def _acceptance_text(acc: dict, fraction: float) -> str:
+    bad = [(t, a) for t, items in acc.items() for a in items if not a["passed"]]
+    rule = (f"Acceptance rule: at every dispersed flight time at least {100 * fraction:g} % of the cases meet each "
+            "criterion and no case has an unstable closed loop.")
+    if not bad:
+        return rule + " The whole-flight filter meets it at every dispersed flight time."
+    parts = [f"{a['criterion']} at {t}: {100 * a['fraction']:.1f} % of the cases meet it "
+             f"({a['failed']} fail; worst case {a['worst_case']}"
+             + (f", {a['worst_slack']:+.2f} from the criterion" if a["worst_slack"] is not None else "") + ")"
+             for t, a in bad]
+    return (rule + " It is NOT met: " + "; ".join(parts) + ". The nominal margins pass at every analysed "
+            "flight time; these dispersed shortfalls are what the estimated vehicle and the dispersion ranges "
+            "leave, with the filter designed to the nominal rows.")
+
+
+def _gain_text(fd: FlightDesign) -> str:
+    low = {k: v for k, v in fd.unfiltered_aero.items() if v[0] < v[2]}
+    text = (f"The designer normalizes the DC gain to 0 dB (seed 000 Eq. 3); the flown filter carries a passband gain "
+            f"of {fd.rate_gain_db:+.2f} dB (inside the passband rows of the base set): on the rate path it raises "
+            "both the aero gain margin and the rigid phase margin, which a minimum-phase low-pass otherwise trades "
+            "against each other (each degree of lag it gives at the aero crossing it gives several times over "
+            "at the rigid crossover).")
+    if low:
+        vals = [v[0] for v in low.values()]
+        fs = [v[1] for v in low.values()]
+        text += (f" Without any rate filter (an ideal filter, unity on the rigid band) the aero gain margin is "
+                 f"{min(vals):.2f}-{max(vals):.2f} dB at {', '.join(low)} ({min(fs):.3g}-{max(fs):.3g} Hz), below "
+                 f"its {next(iter(low.values()))[2]:g} dB: no filter that is unity there can meet it; the filter's "
+                 "gain and lag at that frequency can.")
+    return text
+
+
+def flight_section(fd: FlightDesign, acc: dict, fraction: float, requirements_table) -> Section:
+    """The report section of the whole-flight filter."""
+    ver = fd.verification
+    rounds = [(r.index, r.order, r.rate_gain_db, "PASS" if r.rows_passed else "FAIL", f"{r.times_passed}/{r.times}",
+               len(r.failing), "; ".join(r.failing[:6]) + (" ..." if len(r.failing) > 6 else ""), len(r.cuts),
+               r.seconds) for r in fd.rounds]
+    per_time = []
+    for t in ver.times:
+        row = {k: m[0] - m[2] for k, m in t.margins.items()}
+        per_time.append((t.time_label, t.flight_time_s, "PASS" if t.passed else "FAIL",
+                         "stable" if t.closed_loop_stable else "UNSTABLE", row.get("aero_gain_margin"),
+                         row.get("rigid_gain_margin"), row.get("rigid_phase_margin"), t.worst_name, t.worst_slack))
+    body = [
+        Paragraph(f"One rate-gyro bending filter for the whole flight, designed to rows derived from the vehicle at "
+                  f"{len(ver.times)} flight times (the tabulated and named ones included) and checked on the "
+                  "vehicle, not on the table: at every time the margins with the filter on the rate-gyro path "
+                  "(`compute_margins` on the filtered sampled-data loop, with the closed-loop eigenvalues). "
+                  "Where a margin fails, the rate-path model L = A + R H (the filter multiplies only the rate path) "
+                  "gives the smallest constant change of the filter response near that margin's frequency that "
+                  "meets it, and that becomes a row; the filter is redesigned until every margin passes. "
+                  f"Result: {sum(t.passed for t in ver.times)} of {len(ver.times)} flight times pass, order "
+                  f"{fd.design.order}, passband gain {fd.rate_gain_db:+.2f} dB, {len(fd.rounds)} rounds, "
+                  f"{fd.seconds:.1f} s."),
+        Paragraph(_gain_text(fd)),
+        requirements_table(fd.requirements, "flight-requirements",
+                           "Requirement rows of the whole-flight filter (on the flown filter): Table 1's rows, the "
+                           "vehicle-derived rows along the flight, and the cuts added at failing margins."),
+        Table(("round", "order", "passband gain, dB", "rows", "times passing", "failing margins", "which",
+               "cuts", "s"), rounds, "Design-verify-cut rounds.", "flight-rounds",
+              (None, None, "+.2f", None, None, None, None, None, ".1f")),
+        Table(("flight time", "t, s", "result", "closed loop", "aero GM slack, dB", "rigid GM slack, dB",
+               "rigid PM slack, deg", "least-slack row", "slack"), per_time,
+              "The whole-flight filter on the vehicle at every analysed flight time (slack: margin minus its "
+              "criterion).", "flight-verification",
+              (None, ".2f", None, None, "+.2f", "+.2f", "+.2f", None, "+.2f")),
+    ]
+    if fd.unreachable:
+        body.append(Paragraph("Margins no constant change of the filter response could meet in the rate-path model "
+                              "(the verification above is the judge): " + "; ".join(fd.unreachable[:10]) + "."))
+    if acc:
+        rows = [(t, a["criterion"], 100 * a["fraction"], a["failed"], a["worst_case"], a["worst_slack"],
+                 "PASS" if a["passed"] else "FAIL") for t, items in acc.items() for a in items]
+        body += [Paragraph(_acceptance_text(acc, fraction)),
+                 Table(("flight time", "criterion", "cases meeting, %", "cases failing", "worst case", "worst slack",
+                        "rule"), rows, "Dispersed cases meeting each criterion with the whole-flight filter.",
+                       "flight-acceptance", (None, None, ".1f", None, None, "+.2f", None))]
+    return Section("One filter for the whole flight", body, label="whole-flight")
