@@ -65,7 +65,7 @@ ANY_MARKER = re.compile(r"<!--\s*(lv|lv-margin|lv-plant|notch|sct-unfiltered|sct
 SOURCES = ("lv", "lv-margin", "lv-plant", "notch", "sct-unfiltered", "sct-cross", "disk")
 # documents that quote run figures, and at least how many each must carry (so a lost
 # marker, or a document that stopped being scanned, fails instead of passing vacuously)
-EXPECTED = {"README.md": 3, "docs/studies.md": 6, "docs/notch.md": 30, "docs/sct.md": 3, "docs/launch_vehicle.md": 2,
+EXPECTED = {"README.md": 3, "docs/studies.md": 4, "docs/notch.md": 30, "docs/sct.md": 3, "docs/launch_vehicle.md": 2,
             "docs/disk_margins.md": 12}
 
 
@@ -275,19 +275,18 @@ def test_the_launch_vehicle_study_statements(launch_vehicle_study_run):
     res, report = outcome.results, outcome.report
     # "It ends with FAIL rows"
     assert rc == 1 and report.failed
-    # "with either filter the closed loop is stable at every flight time"
-    assert set(res["filtered"]) == {"liftoff", "max_q", "booster_burnout"}
-    for t, by_filter in res["filtered"].items():
-        for name in ("Eq. 9 filter", "Table 1 filter"):
-            assert by_filter[name].closed_loop_stable is True, (t, name)
     # "without a bending filter it is unstable at liftoff and at burnout"
     assert {t for t, r in res["unfiltered"].items() if not r.closed_loop_stable} == {"liftoff", "booster_burnout"}
-    # "and so are all the dispersed cases"
+    # "Every nominal margin passes at every analysed time, with a stable closed loop" (issue 19)
+    fl = res["flight"]
+    assert fl.verification.passed and len(fl.verification.times) >= 20
+    assert all(t.closed_loop_stable for t in fl.verification.times)
+    for t, by_filter in res["filtered"].items():
+        assert by_filter["whole-flight filter"].passed and by_filter["whole-flight filter"].closed_loop_stable, t
+    # "no dispersed case has an unstable closed loop"
     rows = {r.name: r for r in report.summary}
-    assert rows["max_q, dispersed: closed-loop unstable cases"].value == 0
-    # "all of them margins": no failing row is a closed-loop or design row
+    for t in res["dispersions"]:
+        assert rows[f"{t}, dispersed: closed-loop unstable cases"].value == 0
+    # "all of them dispersed": no failing row is a nominal or design row
     for r in report.failed:
-        assert "margin" in r.name and "closed-loop" not in r.name, r.name
-    # "(6 dB required for both)"
-    for key in ("liftoff, Eq. 9 filter: bending_2 margin", "max_q, Eq. 9 filter: aero gain margin"):
-        assert rows[key].bound == 6.0 and not rows[key].passed
+        assert "dispersed" in r.name, r.name

@@ -63,7 +63,8 @@ def test_the_shipped_studies_read():
     s = lv.settings
     assert isinstance(s, LaunchVehicleSettings)
     assert s.flight_times == ("liftoff", "max_q", "booster_burnout") and s.eq9_mode == "bending_1"
-    assert s.vehicle.is_file() and s.table1 == TABLE1.resolve() and s.dispersion_cases == 200
+    assert s.vehicle.is_file() and s.table1 == TABLE1.resolve() and s.dispersion_cases == 1000
+    assert s.margins_filter == "flight" and s.flight is not None and s.flight.times >= 20      # issue 19
     ac = read_study(AC)
     assert ac.kind == "aircraft" and isinstance(ac.settings, AircraftSettings)
     assert ac.settings.data.name == "generic_fighter_sct.h5" and ac.settings.design_on == "minimax"
@@ -462,6 +463,13 @@ def test_launch_vehicle_study_end_to_end(tmp_path, launch_vehicle_study_run):
             assert ("\u2717" in tab.cells()[i][j]) == (not chk.passed) and ((i, j) in tab.failing_cells()) == \
                 (not chk.passed)
     assert "phase[1], phase[2] replaced by the Eq. 9 rows and phase[3] dropped" in tabs["derived-requirements"].caption
+    # issue 19: the flown whole-flight filter passes every nominal margin at every analysed time (>= 20),
+    # with a stable closed loop there, and every nominal margin at the named times
+    fl = res["flight"]
+    assert fl.passed and len(fl.verification.times) >= 20, fl.verification.table()
+    assert all(t.closed_loop_stable for t in fl.verification.times)
+    for t in read_study(LV).settings.flight_times:
+        assert res["filtered"][t]["whole-flight filter"].passed, t
     _check_rendered_report(outcome, out, tmp_path)
 
 
