@@ -117,7 +117,7 @@ def _base_rows(base: Requirements | None, drop_phase=()) -> list[Row]:
     out = [Row("phase", p.min_deg, p.max_deg, frequency_hz=p.frequency_hz, weight=p.weight,
                rationale=f"base: {p.rationale}", source="base")
            for k, p in enumerate(base.phase) if k not in set(drop_phase)]
-    out += [Row("gain", g.min_db, g.max_db, band_hz=tuple(g.band_hz), weight=g.weight,
+    out += [Row("gain", g.min_db, g.max_db, band_hz=(g.band_hz[0], g.band_hz[1]), weight=g.weight,
                 rationale=f"base: {g.rationale}", source="base") for g in base.gain]
     return out
 
@@ -177,7 +177,7 @@ def _time_rows(ft: FlightTime, crit: Criteria, *, mode: str, phi_b_deg: float, u
                                   f"attenuation"))
     # the rigid-body phase budget: the largest constant lag at the flown passband gain that keeps
     # the rigid phase margin rigid_need_deg above its criterion, placed at that loop's crossover
-    k = 10 ** (rate_gain_db / 20)
+    k_gain = 10 ** (rate_gain_db / 20)
     hold_db = rate_gain_db - (rigid_hold_db or 0.0)
     lags = np.arange(0.0, -60.1, -0.5)
     bl = rp.margins(None, 10 ** (hold_db / 20) * np.exp(1j * np.radians(lags)))
@@ -197,7 +197,7 @@ def _time_rows(ft: FlightTime, crit: Criteria, *, mode: str, phi_b_deg: float, u
     # the aero (gain-reduction) margin: the least constant lag at the flown passband gain that gives it
     # aero_need_db above its criterion, at that loop's aero crossing, with the gain held there
     lags = np.arange(0.0, -40.1, -0.5)
-    ba = rp.margins(None, k * np.exp(1j * np.radians(lags)))
+    ba = rp.margins(None, k_gain * np.exp(1j * np.radians(lags)))
     slack = ba.aero_gain_margin_db - crit.aero_gain_margin_db
     if np.isfinite(slack[0]) and slack[0] < aero_need_db:
         ok = np.isfinite(slack) & (slack >= aero_need_db)
@@ -466,6 +466,7 @@ def design_for_flight(vehicle: Vehicle, times=None, *, base: Requirements | None
                 unreachable.append(f"round {k}: {tv.time_label} {key}: no constant change of the filter response "
                                    f"reaches {need:g} (best slack {box.slack:+.2f})")
                 continue
+            assert box.phase_deg is not None
             placed.setdefault(key, []).append(f_m)
             h = complex(flown.response(np.array([f_m]))[0])
             g0, p0 = 20 * math.log10(abs(h)), math.degrees(np.angle(h))

@@ -24,6 +24,7 @@ import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from workbench.core.filters import Filter, Section
 from workbench.launch_vehicle.autopilot import PDAutopilot
@@ -68,7 +69,7 @@ class RatePathLoop:
         ends = np.array([0.0, self.nyquist_hz if self.nyquist_hz else 0.0])
         return filt.response(self.frequency_hz), filt.response(ends)
 
-    def margins(self, filt: Filter | None, p: np.ndarray) -> BatchMargins:
+    def margins(self, filt: Filter | None, p: ArrayLike) -> BatchMargins:
         """The margins of ``A + R H p_k`` for every factor ``p [k]`` (``H``: ``filt``'s response),
         crossings and mode peaks refined on the model (``A``, ``R`` and ``H`` evaluated exactly)."""
         p = np.atleast_1d(np.asarray(p, complex))

@@ -51,9 +51,14 @@ def flown_design(fd: FlightDesign) -> FilterDesignResult:
 
 
 def verification_rows(fd: FlightDesign, prefix: str = "whole flight") -> list[SummaryRow]:
-    """One row per analysed time: the least slack of every margin there (PASS: every margin met
+    """The flown filter's rows after float32 rounding of its sections (one row: the least slack),
+    and one row per analysed time: the least slack of every margin there (PASS: every margin met
     and the closed loop stable)."""
-    rows = []
+    f32 = flown_design(fd).float32_report
+    worst = min(f32.rows, key=lambda r: r.slack)
+    rows = [SummaryRow("whole-flight filter: every row after float32 rounding: least slack", float(worst.slack),
+                       worst.unit, 0.0, float(worst.slack), ">=", f"{worst.label} {worst.bound_kind}",
+                       bool(f32.passed), "the flown 4th-order sections rounded to float32, gains kept")]
     for t in fd.verification.times:
         v = t.margins[t.worst_name]
         failing = [k for k, m in t.margins.items() if not m[3]]
