@@ -47,7 +47,14 @@ import numpy as np
 from workbench.bending_filter.design import FilterDesignResult, design_filter
 from workbench.core.errors import ValidationError
 from workbench.core.filters import Filter
-from workbench.core.requirements import RequirementReport, Requirements, evaluate, parse_requirements
+from workbench.core.realization import round_sections
+from workbench.core.requirements import (
+    RequirementReport,
+    Requirements,
+    continuous_phase_deg,
+    evaluate,
+    parse_requirements,
+)
 from workbench.launch_vehicle.flight_requirements import (
     VehicleVerification,
     _base_autopilot,
@@ -338,6 +345,7 @@ class FlightDesign:
     unreachable: list[str] = field(default_factory=list)
     seconds: float = 0.0
     unfiltered_aero: dict = field(default_factory=dict)   # label -> (aero gain margin dB, Hz, criterion dB), no filter
+    form: str = "fourth_order_sections"     # the flown realization (biquads when 4th-order sections miss in float32)
 
     @property
     def passed(self) -> bool:
@@ -420,8 +428,8 @@ def design_for_flight(vehicle: Vehicle, times=None, *, base: Requirements | None
             if res.passed or oi == len(order_list) - 1:
                 break
             oi += 1
-        flown = scaled_filter(res.filter, gain_db, name=name or "whole-flight rate filter")
         req = rows_requirements(rows, sample, name=name, order=order_list[oi])
+        flown, form = _flown_form(res, gain_db, req, name or "whole-flight rate filter")
         report = evaluate(req, flown)
         if not report.passed and good_rows is not None:
             # the last cuts made the rows infeasible at every order: back to the rows that worked, with the
@@ -469,7 +477,8 @@ def design_for_flight(vehicle: Vehicle, times=None, *, base: Requirements | None
             assert box.phase_deg is not None
             placed.setdefault(key, []).append(f_m)
             h = complex(flown.response(np.array([f_m]))[0])
-            g0, p0 = 20 * math.log10(abs(h)), math.degrees(np.angle(h))
+            # the rows' phase is continuous from DC (the designer's and the evaluator's convention)
+            g0, p0 = 20 * math.log10(abs(h)), float(continuous_phase_deg(flown.response, [f_m])[0])
             why = f"cut {k}: {tv.time_label} {key} {val - reqd:+.2f} at {f_m:.4g} Hz"
             group = []
             # the model point holds where the slack depends on the response: bound each coordinate on the side
@@ -494,7 +503,7 @@ def design_for_flight(vehicle: Vehicle, times=None, *, base: Requirements | None
         say(f"round {k}: order {order_list[oi]}, rate gain {gain_db:+.2f} dB, rows {verdict},"
             f" {rounds[-1].times_passed}/{len(ver.times)} times pass")
         cand = FlightDesign(flown, req, list(rows), gain_db, res, report, ver, rounds, unreachable,
-                            unfiltered_aero=aero)
+                            unfiltered_aero=aero, form=form)
         if best is None or (report.passed, sum(t.passed for t in ver.times)) >= \
                 (best.report.passed, sum(t.passed for t in best.verification.times)):
             best = cand
@@ -509,6 +518,26 @@ def design_for_flight(vehicle: Vehicle, times=None, *, base: Requirements | None
     assert best is not None
     best.seconds = time.perf_counter() - t_start
     return best
+
+
+def _flown_form(res: FilterDesignResult, gain_db: float, req: Requirements, name: str) -> tuple[Filter, str]:
+    """The flown filter: the design's 4th-order sections (as seed 000 flies its filter) times the
+    passband gain, or its biquads when only those meet every row after float32 rounding (poles
+    and zeros near z = 1, as the aero and rigid rows ask for, are sensitive in 4th-order sections)."""
+    out = None
+    for form in ("fourth_order_sections", "biquads"):
+        secs = list(res.forms.get(form, ())) or list(res.filter.sections)
+        flt = scaled_filter(Filter(secs, name=name, metadata=dict(res.filter.metadata)), gain_db, name=name)
+        try:
+            ok = evaluate(req, Filter(round_sections(list(flt.sections), "float32", keep_dc_gain=True))).passed
+        except ValidationError:
+            ok = False
+        if out is None:
+            out = (flt, form)
+        if ok:
+            return flt, form
+    assert out is not None
+    return out
 
 
 def _mode_kind(res, key: str) -> str | None:
@@ -528,6 +557,14 @@ def _replace_cuts(rows: list[Row], cuts: list[Row]) -> list[Row]:
         same = [r for r in out if r.source == "cut" and r.kind == c.kind and (r.lo is None) == (c.lo is None)
                 and math.isclose(f, r.frequency_hz if r.kind == "phase" else math.sqrt(r.band_hz[0] * r.band_hz[1]),
                                  rel_tol=0.03)]
+        # a cut on the other side at that frequency came from an earlier filter: a contradiction drops it
+        other = [r for r in out if r.source == "cut" and r.kind == c.kind and (r.lo is None) != (c.lo is None)
+                 and math.isclose(f, r.frequency_hz if r.kind == "phase" else math.sqrt(r.band_hz[0] * r.band_hz[1]),
+                                  rel_tol=0.03)
+                 and ((c.lo is not None and r.hi is not None and c.lo > r.hi)
+                      or (c.hi is not None and r.lo is not None and c.hi < r.lo))]
+        for r in other:
+            out.remove(r)
         for r in same:
             out.remove(r)
             if c.lo is not None and r.lo is not None and r.lo > c.lo:

@@ -157,7 +157,8 @@ def flight_section(fd: FlightDesign, acc: dict, fraction: float, requirements_ta
                   "gives the smallest constant change of the filter response near that margin's frequency that "
                   "meets it, and that becomes a row; the filter is redesigned until every margin passes. "
                   f"Result: {sum(t.passed for t in ver.times)} of {len(ver.times)} flight times pass, order "
-                  f"{fd.design.order}, passband gain {fd.rate_gain_db:+.2f} dB, {len(fd.rounds)} rounds, "
+                  f"{fd.design.order} flown as {fd.form.replace('_', ' ')}, passband gain {fd.rate_gain_db:+.2f} dB, "
+                  f"{len(fd.rounds)} rounds, "
                   f"{fd.seconds:.1f} s."),
         Paragraph(_gain_text(fd)),
         requirements_table(fd.requirements, "flight-requirements",
