@@ -125,3 +125,18 @@ def test_whole_flight_design_passes_every_time_and_is_stable(traj):
     assert all(t.closed_loop_stable for t in fd.verification.times)
     names = {lab for lab, _ in analysis_times(traj)}
     assert {"liftoff", "max_q", "booster_burnout"} <= names
+
+
+def test_attitude_path_bounds_a_dispersed_gain_stabilized_mode(traj):
+    """bending_2 at max-q: the attitude path alone peaks within the damping dispersion of the
+    6 dB criterion, so the report says no rate filter can meet it in every dispersed case."""
+    from workbench.studies.launch_vehicle_flight import attitude_path_text
+    ft = traj.times["max_q"]
+    crit = Criteria.from_mapping(ft.criteria, "x", "criteria")
+    acc = {"max_q": [{"criterion": "bending_2", "passed": False}, {"criterion": "bending_1", "passed": True}]}
+    text = attitude_path_text(acc, {"max_q": ft}, {"max_q": _base_autopilot(ft)}, {"max_q": crit}, 0.5)
+    assert "bending_2 at max_q" in text and "6.02 dB" in text
+    rp = rate_path_loop(ft, _base_autopilot(ft), crit)
+    k = rp.modes.names.index("bending_2")
+    peak = float(rp.margins(None, [0.0]).mode_peak_gain_db[0, k])
+    assert -peak - 6.0 < 6.02 and f"{peak:.2f} dB" in text

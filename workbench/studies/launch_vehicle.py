@@ -64,6 +64,7 @@ from workbench.studies.findings import COLOUR_NOTE, Explanation, findings_blocks
 from workbench.studies.launch_vehicle_flight import (
     acceptance,
     acceptance_rows,
+    attitude_path_text,
     flight_section,
     flown_design,
     run_flight,
@@ -377,8 +378,11 @@ def run_launch_vehicle_study(study, progress):
     report = _report(study, vehicle, s, targets, table1, derived, designs, names, chosen_name, unfiltered,
                      filtered, dispersions, crit, summary)
     if flight is not None:
+        spec0 = DispersionSpec(**s.dispersion)
+        extra = attitude_path_text(acc, times, base_ap, crit,
+                                   min(spec0.bending_damping_scale[0], spec0.slosh_damping_scale[0]))
         report = dataclasses.replace(report, sections=tuple(report.sections) + (
-            flight_section(flight, acc, s.flight.acceptance_fraction, _requirements_table),))
+            flight_section(flight, acc, s.flight.acceptance_fraction, _requirements_table, extra),))
     return StudyOutcome(report, {"targets": targets, "derived_requirements": derived, "designs": designs,
                                  "unfiltered": {t: v[0] for t, v in unfiltered.items()},
                                  "filtered": {t: {k: v[0] for k, v in d.items()} for t, d in filtered.items()},

@@ -21,9 +21,11 @@ from workbench.core.requirements import evaluate
 from workbench.launch_vehicle.dispersions import DispersionResult
 from workbench.launch_vehicle.flight_design import FlightDesign, design_for_flight
 from workbench.launch_vehicle.flight_requirements import analysis_times
+from workbench.launch_vehicle.rate_path import rate_path_loop
 from workbench.report import Paragraph, Section, SummaryRow, Table
 
-__all__ = ["run_flight", "flown_design", "verification_rows", "acceptance", "acceptance_rows", "flight_section"]
+__all__ = ["run_flight", "flown_design", "verification_rows", "acceptance", "acceptance_rows", "attitude_path_text",
+           "flight_section"]
 
 
 def run_flight(study, s, vehicle, table1, progress) -> FlightDesign:
@@ -136,7 +138,38 @@ def _gain_text(fd: FlightDesign) -> str:
     return text
 
 
-def flight_section(fd: FlightDesign, acc: dict, fraction: float, requirements_table) -> Section:
+def attitude_path_text(acc: dict, times: dict, autopilots: dict, criteria: dict, damping_lo: float) -> str:
+    """For every gain-stabilized mode that misses the acceptance rule: its peak with the attitude
+    path alone (no rate path at all: no rate filter can do better) against the criterion and the
+    dispersion's damping range; empty when there is none."""
+    parts = []
+    for t, items in acc.items():
+        failing = [a["criterion"] for a in items if not a["passed"]]
+        rp = None
+        for name in failing:
+            if rp is None:
+                rp = rate_path_loop(times[t], autopilots[t], criteria[t])
+                bm = rp.margins(None, [0.0])
+            if name not in bm.modes.names:
+                continue
+            k = bm.modes.names.index(name)
+            peak = float(bm.mode_peak_gain_db[0, k])
+            need = criteria[t].for_kind(bm.modes.kinds[k])[0]
+            if not np.isfinite(peak) or peak >= 0:
+                continue
+            room = -peak - need
+            lift = 20 * np.log10(1 / damping_lo) if damping_lo > 0 else np.inf
+            if room < lift:
+                parts.append(f"{name} at {t}: the attitude path alone (the rate path removed) peaks at {peak:.2f} dB, "
+                             f"{room:.2f} dB inside its {need:g} dB criterion, while the lowest damping scale of the "
+                             f"dispersion ({damping_lo:g}) raises a lightly damped peak by {lift:.2f} dB")
+    if not parts:
+        return ""
+    return ("Criteria no rate filter can meet in every dispersed case: " + "; ".join(parts) + ". These cases are "
+            "decided by the attitude path (its filter) and the damping range, not by the rate filter.")
+
+
+def flight_section(fd: FlightDesign, acc: dict, fraction: float, requirements_table, extra: str = "") -> Section:
     """The report section of the whole-flight filter."""
     ver = fd.verification
     rounds = [(r.index, r.order, r.rate_gain_db, "PASS" if r.rows_passed else "FAIL", f"{r.times_passed}/{r.times}",
@@ -179,7 +212,7 @@ def flight_section(fd: FlightDesign, acc: dict, fraction: float, requirements_ta
     if acc:
         rows = [(t, a["criterion"], 100 * a["fraction"], a["failed"], a["worst_case"], a["worst_slack"],
                  "PASS" if a["passed"] else "FAIL") for t, items in acc.items() for a in items]
-        body += [Paragraph(_acceptance_text(acc, fraction)),
+        body += [Paragraph(_acceptance_text(acc, fraction)), *([Paragraph(extra)] if extra else []),
                  Table(("flight time", "criterion", "cases meeting, %", "cases failing", "worst case", "worst slack",
                         "rule"), rows, "Dispersed cases meeting each criterion with the whole-flight filter.",
                        "flight-acceptance", (None, None, ".1f", None, None, "+.2f", None))]
