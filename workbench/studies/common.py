@@ -310,7 +310,11 @@ def resolve_input(study_path: Path, relative: str, shipped: str, place: str) -> 
         root = shipped_root()
         candidates = [study_path.parent / p, root / shipped / p, root / p]
     for c in candidates:
-        if c.is_file():
+        try:
+            found = c.is_file()
+        except OSError:          # e.g. a name too long for the file system: not there
+            found = False
+        if found:
             return c.resolve()
     raise InputFileError(study_path, place, f"file {relative!r} not found (looked in "
                          + ", ".join(str(c) for c in candidates) + ")")
