@@ -52,6 +52,7 @@ from workbench.io.sct_hdf5 import read_sct
 from workbench.launch_vehicle.campaign import DEFAULT_CHUNK_CASES
 from workbench.launch_vehicle.margins import Criteria
 from workbench.launch_vehicle.vehicle import read_vehicle
+from workbench.studies.flight_settings import FlightSettings, parse_flight
 
 __all__ = ["Study", "LaunchVehicleSettings", "AircraftSettings", "StudyOutcome", "read_study", "parse_study",
            "resolve_input", "display_path", "STUDY_KINDS"]
@@ -94,6 +95,7 @@ class LaunchVehicleSettings:
     dispersion: dict = field(default_factory=dict)   # DispersionSpec fields
     criteria: dict | None = None
     disk: DiskSettings = DiskSettings()
+    flight: FlightSettings | None = None      # [flight]: one filter for the whole flight (issue 19)
 
 
 @dataclass(frozen=True)
@@ -309,7 +311,11 @@ def resolve_input(study_path: Path, relative: str, shipped: str, place: str) -> 
         root = shipped_root()
         candidates = [study_path.parent / p, root / shipped / p, root / p]
     for c in candidates:
-        if c.is_file():
+        try:
+            found = c.is_file()
+        except OSError:          # e.g. a name too long for the file system: not there
+            found = False
+        if found:
             return c.resolve()
     raise InputFileError(study_path, place, f"file {relative!r} not found (looked in "
                          + ", ".join(str(c) for c in candidates) + ")")
@@ -374,8 +380,12 @@ def _launch_vehicle(doc: _Table, path: Path) -> LaunchVehicleSettings:
         raise dt.error("order", f"must be even, got {order}")
     starts = dt.integer("starts", None, lo=1, hi=MAX_DESIGN_STARTS)
     workers = dt.integer("workers", None, lo=1, hi=MAX_WORKERS)
-    margins_filter = dt.text("margins_filter", "eq9", choices=("eq9", "table1"))
+    margins_filter = dt.text("margins_filter", "eq9", choices=("eq9", "table1", "flight"))
     dt.finish()
+    flight = (parse_flight(doc.sub("flight"), len(base.phase), MAX_DESIGN_ORDER, MAX_DESIGN_STARTS)
+              if doc.has("flight") else None)
+    if margins_filter == "flight" and flight is None:
+        raise dt.error("margins_filter", "\"flight\" needs a [flight] table")
 
     st = doc.sub("dispersion")
     d_times = check_times(st, "flight_times", ())
@@ -403,7 +413,7 @@ def _launch_vehicle(doc: _Table, path: Path) -> LaunchVehicleSettings:
         criteria = dict(raw)
     return LaunchVehicleSettings(vehicle_path, flight_times, table1, eq9_times, mode, phi_b, tol, replace, drop,
                                  order, starts, workers, margins_filter, d_times, cases, spec, criteria,
-                                 _disk(doc))
+                                 _disk(doc), flight)
 
 
 def _disk(doc: _Table) -> DiskSettings:
