@@ -283,7 +283,7 @@ class _Builder:
                 break
         if widths is None:   # still too wide at 7 pt: scale the columns (words may break; not in the shipped reports)
             nat = _column_widths(list(header) if header_row else None, texts, fonts, wrap, 1e9)
-            widths = [w * self.width / sum(nat) for w in nat]
+            widths = _scaled_widths(nat, self.width)
 
         def cell(text, j, head=False):
             if head:
@@ -503,3 +503,20 @@ def render_pdf(report: Report, path=None, figure_pdfs: dict[str, bytes] | None =
     if path is not None:
         Path(path).write_bytes(data)
     return data
+
+
+def _scaled_widths(natural, total: float, least: float = 24.0) -> list[float]:
+    """Column widths proportional to ``natural`` that add up to ``total`` (pt), none below
+    ``least`` (the cell padding and a few characters): a narrow column next to one long
+    unbreakable cell keeps room for its text instead of a negative width."""
+    widths = [w * total / sum(natural) for w in natural]
+    least = min(least, total / len(widths))
+    for _ in range(len(widths)):
+        low = [w < least for w in widths]
+        if not any(low):
+            break
+        spare = sum(w for w, lo in zip(widths, low, strict=True) if not lo)
+        need = total - least * sum(low)
+        widths = [least if lo else w * need / spare for w, lo in zip(widths, low, strict=True)]
+    return widths
+

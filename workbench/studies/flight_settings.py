@@ -6,7 +6,9 @@ Keys (docs/studies.md): ``times`` (at least this many analysed flight times, def
 flown filter's passband gain; default from the requirement set's passband rows),
 ``need_db`` / ``need_deg`` (slack a cut asks for), ``drop_phase_rows`` (base phase rows the
 vehicle-derived ones replace), ``acceptance_fraction`` (of dispersed cases that must meet each
-criterion, default 0.99).  See :mod:`workbench.launch_vehicle.flight_design`.
+criterion, default 0.99), ``campaign_cases`` (cases of a whole-flight dispersion campaign with the
+flown filter at every analysed time, on Dask: :func:`workbench.launch_vehicle.campaign.run_campaign`;
+default 0, none; needs a trajectory vehicle).  See :mod:`workbench.launch_vehicle.flight_design`.
 """
 
 from __future__ import annotations
@@ -29,9 +31,10 @@ class FlightSettings:
     need_deg: float = 1.5
     drop_phase_rows: tuple[int, ...] = ()
     acceptance_fraction: float = 0.99
+    campaign_cases: int = 0
 
 
-def parse_flight(t, n_base_phase: int, max_order: int, max_starts: int) -> FlightSettings:
+def parse_flight(t, n_base_phase: int, max_order: int, max_starts: int, trajectory: bool = True) -> FlightSettings:
     """``[flight]`` from a study table ``t`` (the study reader's checked table: ``integer``,
     ``number``, ``numbers``, ``indices``, ``has``, ``error``, ``finish``)."""
     times = t.integer("times", 20, lo=1, hi=200)
@@ -49,5 +52,9 @@ def parse_flight(t, n_base_phase: int, max_order: int, max_starts: int) -> Fligh
         if i >= n_base_phase:
             raise t.error("drop_phase_rows", f"the requirement set has phase rows 0..{n_base_phase - 1}, not {i}")
     frac = t.number("acceptance_fraction", 0.99, lo=0.0, hi=1.0)
+    campaign = t.integer("campaign_cases", 0, lo=0, hi=1_000_000)
+    if campaign and not trajectory:
+        raise t.error("campaign_cases", "a campaign needs a trajectory vehicle file "
+                      "(docs/formats/vehicle-trajectory.md)")
     t.finish()
-    return FlightSettings(times, orders, starts, rounds, gain, need_db, need_deg, drop, frac)
+    return FlightSettings(times, orders, starts, rounds, gain, need_db, need_deg, drop, frac, campaign)

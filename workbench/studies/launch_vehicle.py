@@ -65,6 +65,7 @@ from workbench.studies.launch_vehicle_flight import (
     acceptance,
     acceptance_rows,
     attitude_path_text,
+    flight_campaign,
     flight_section,
     flown_design,
     run_flight,
@@ -374,6 +375,8 @@ def run_launch_vehicle_study(study, progress):
         if s.margins_filter == "flight":
             acc = {t: acceptance(d[0], s.flight.acceptance_fraction) for t, d in dispersions.items()}
             summary += acceptance_rows(acc)
+    campaign = flight_campaign(study, s, flight, spec, progress) if flight and s.margins_filter == "flight" else None
+    summary += campaign[0] if campaign else []
 
     report = _report(study, vehicle, s, targets, table1, derived, designs, names, chosen_name, unfiltered,
                      filtered, dispersions, crit, summary)
@@ -382,7 +385,8 @@ def run_launch_vehicle_study(study, progress):
         extra = attitude_path_text(acc, times, base_ap, crit,
                                    min(spec0.bending_damping_scale[0], spec0.slosh_damping_scale[0]))
         report = dataclasses.replace(report, sections=tuple(report.sections) + (
-            flight_section(flight, acc, s.flight.acceptance_fraction, _requirements_table, extra),))
+            flight_section(flight, acc, s.flight.acceptance_fraction, _requirements_table, extra),)
+            + ((campaign[1],) if campaign else ()))
     return StudyOutcome(report, {"targets": targets, "derived_requirements": derived, "designs": designs,
                                  "unfiltered": {t: v[0] for t, v in unfiltered.items()},
                                  "filtered": {t: {k: v[0] for k, v in d.items()} for t, d in filtered.items()},

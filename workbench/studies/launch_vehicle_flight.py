@@ -23,9 +23,10 @@ from workbench.launch_vehicle.flight_design import FlightDesign, design_for_flig
 from workbench.launch_vehicle.flight_requirements import analysis_times
 from workbench.launch_vehicle.rate_path import rate_path_loop
 from workbench.report import Paragraph, Section, SummaryRow, Table
+from workbench.studies.campaign_section import AcceptanceRule, campaign_section
 
 __all__ = ["run_flight", "flown_design", "verification_rows", "acceptance", "acceptance_rows", "attitude_path_text",
-           "flight_section"]
+           "flight_section", "flight_campaign"]
 
 
 def run_flight(study, s, vehicle, table1, progress) -> FlightDesign:
@@ -41,6 +42,29 @@ def run_flight(study, s, vehicle, table1, progress) -> FlightDesign:
                                need_deg=f.need_deg, rate_gain_db=f.rate_gain_db,
                                name=f"Whole-flight filter ({study.name})", progress=say)
     return fd
+
+
+def flight_campaign(study, s, fd: FlightDesign, spec, progress) -> tuple[list[SummaryRow], Section] | None:
+    """With ``[flight] campaign_cases`` (> 0): the whole-flight dispersion campaign of the flown
+    filter at every analysed time (:func:`~workbench.launch_vehicle.campaign.run_campaign` on a
+    local Dask cluster, the study's seed and dispersion ``spec``), judged by the study's acceptance
+    rule (:func:`~workbench.studies.campaign_section.campaign_section`); ``None`` without it.  The
+    campaign's own files go to a temporary folder: the report keeps its summary."""
+    import tempfile
+
+    from workbench.launch_vehicle.campaign import run_campaign
+
+    n = s.flight.campaign_cases
+    if not n:
+        return None
+    times = [t.flight_time_s for t in fd.verification.times]
+    with tempfile.TemporaryDirectory(prefix="workbench-flight-campaign-") as tmp, \
+            progress.bar(f"launch vehicle: whole-flight campaign ({len(times)} times x {n} cases)", None) as bar:
+        res = run_campaign(s.vehicle, times, n, f"{tmp}/campaign", seed=study.seed, spec=spec,
+                           rate_filter=fd.filter, progress=lambda e: bar.advance(e["chunks_done"] - bar.done))
+        summary = res.to_dict()
+    return campaign_section(summary, label="flight-campaign", title="Whole-flight dispersion campaign",
+                            rule=AcceptanceRule(s.flight.acceptance_fraction), prefix="whole-flight campaign: ")
 
 
 def flown_design(fd: FlightDesign) -> FilterDesignResult:
