@@ -21,7 +21,7 @@ def _summary(fraction=(1.0, 0.995, 1.0), unstable=(0.0, 0.0, 0.0), worst=-3.5):
 def test_rows_are_the_worst_over_the_flight_against_the_criterion():
     rows, section = campaign_section(_summary(), label="lvc", prefix="flight: ")
     (row,) = rows
-    assert row.name == "flight: worst rigid_phase_margin" and row.value == -3.5 and row.bound == 30.0
+    assert row.name == "flight: worst rigid phase margin" and row.value == -3.5 and row.bound == 30.0
     assert not row.passed and "t = 60 s, case 17" in row.where
     labels = [b.label for b in section.blocks if isinstance(b, (Table, Figure))]
     assert section.label == "lvc" and "lvc-worst" in labels and "lvc-margin-rigid-phase-margin" in labels

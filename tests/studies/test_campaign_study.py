@@ -35,5 +35,5 @@ def test_a_small_campaign_study_gives_its_report(tmp_path):
            "campaign": {"times": "8:120:112", "cases": 5, "workers": 1, "data": str(tmp_path / "data")}}
     out = run_study(parse_study(doc, STUDY))
     names = [r.name for r in out.report.summary]
-    assert "worst rigid_phase_margin" in names and (tmp_path / "data" / "margins.parquet").is_file()
+    assert "worst rigid phase margin" in names and (tmp_path / "data" / "margins.parquet").is_file()
     assert out.results["campaign"].document["cases"] == 5

@@ -94,7 +94,8 @@ def campaign_section(summary: dict, *, label: str = "campaign", title: str = "Wh
     Returns
     -------
     rows : list of SummaryRow
-        Per margin the worst value over every flight time and case against its criterion.
+        Per margin the worst value over every flight time and case against its criterion, named
+        ``PREFIXworst COLUMN`` with the column's underscores as spaces (so that the name wraps).
     section : Section
     """
     rule = rule or AcceptanceRule()
@@ -104,7 +105,7 @@ def campaign_section(summary: dict, *, label: str = "campaign", title: str = "Wh
         w = m["worst"]
         value = np.nan if w["value"] is None else float(w["value"])
         unit = m["unit"] if len(m["unit"]) < 6 else "dB/deg"
-        rows.append(SummaryRow(f"{prefix}worst {column}", value, unit, float(m["required"]),
+        rows.append(SummaryRow(f"{prefix}worst {column.replace('_', ' ')}", value, unit, float(m["required"]),
                                value - float(m["required"]), ">=", f"t = {w['flight_time_s']:g} s, case {w['case']}",
                                detail=f"{100 * min(m['fraction_passed']):.1f} % of the cases pass at the worst time"))
         pert = ", ".join(f"{k} {_pert(v)}" for k, v in (w.get("perturbation") or {}).items())

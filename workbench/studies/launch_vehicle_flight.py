@@ -64,7 +64,8 @@ def flight_campaign(study, s, fd: FlightDesign, spec, progress) -> tuple[list[Su
                            rate_filter=fd.filter, progress=lambda e: bar.advance(e["chunks_done"] - bar.done))
         summary = res.to_dict()
     return campaign_section(summary, label="flight-campaign", title="Whole-flight dispersion campaign",
-                            rule=AcceptanceRule(s.flight.acceptance_fraction), prefix="whole-flight campaign: ")
+                            rule=AcceptanceRule(s.flight.acceptance_fraction),
+                            prefix="whole-flight campaign, dispersed: ")
 
 
 def flown_design(fd: FlightDesign) -> FilterDesignResult:
