@@ -23,6 +23,9 @@ def test_rows_are_the_worst_over_the_flight_against_the_criterion():
     (row,) = rows
     assert row.name == "flight: worst rigid phase margin" and row.value == -3.5 and row.bound == 30.0
     assert not row.passed and "t = 60 s, case 17" in row.where
+    assert row.detail == "99.5 % of the cases pass at 60 s, the fewest over the flight"
+    far = _summary(fraction=(0.97, 0.995, 1.0))                 # the fewest pass where the worst value is not
+    assert campaign_section(far)[0][0].detail.startswith("97.0 % of the cases pass at 10 s")
     labels = [b.label for b in section.blocks if isinstance(b, (Table, Figure))]
     assert section.label == "lvc" and "lvc-worst" in labels and "lvc-margin-rigid-phase-margin" in labels
     worst = next(b for b in section.blocks if isinstance(b, Table) and b.label == "lvc-worst")

@@ -67,6 +67,12 @@ def acceptance(summary: dict, rule: AcceptanceRule | None = None) -> tuple[bool,
     return not misses, misses
 
 
+def _fewest(fraction_passed, times) -> str:
+    """Where the fewest cases pass (it need not be where the worst value is)."""
+    k = int(np.argmin(fraction_passed))
+    return f"{100 * fraction_passed[k]:.1f} % of the cases pass at {times[k]:g} s, the fewest over the flight"
+
+
 def _fmt(x) -> str:
     return "none" if x is None else f"{x:.4g}"
 
@@ -107,7 +113,7 @@ def campaign_section(summary: dict, *, label: str = "campaign", title: str = "Wh
         unit = m["unit"] if len(m["unit"]) < 6 else "dB/deg"
         rows.append(SummaryRow(f"{prefix}worst {column.replace('_', ' ')}", value, unit, float(m["required"]),
                                value - float(m["required"]), ">=", f"t = {w['flight_time_s']:g} s, case {w['case']}",
-                               detail=f"{100 * min(m['fraction_passed']):.1f} % of the cases pass at the worst time"))
+                               detail=_fewest(m["fraction_passed"], t)))
         pert = ", ".join(f"{k} {_pert(v)}" for k, v in (w.get("perturbation") or {}).items())
         worst.append((column, w["value"], float(m["required"]), w["flight_time_s"], w["case"],
                       100 * min(m["fraction_passed"]), pert))
