@@ -19,3 +19,18 @@ def launch_vehicle_study_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("launch_vehicle_study") / "lv"
     rc, outcome = _run_study_cli(LV, out)
     return rc, outcome, out
+
+
+@pytest.fixture
+def qz_fails(monkeypatch):
+    """LAPACK's ``dggev`` reports a failed QZ iteration (info 7), as extreme parameters can make
+    it; every other output is the real one."""
+    import scipy.linalg.lapack
+
+    real = scipy.linalg.lapack.dggev
+
+    def failing(*args, **kwargs):
+        out = list(real(*args, **kwargs))
+        out[-1] = 7
+        return tuple(out)
+    monkeypatch.setattr(scipy.linalg.lapack, "dggev", failing)

@@ -66,18 +66,9 @@ def test_large_variable_weight_gains_give_finite_weights():
     assert np.all(np.isfinite(res.max_gain_db[res.in_band])) and np.all(np.isfinite(res.phase_lag_deg))
 
 
-def test_a_qz_failure_names_the_vehicle_file_and_flight_time(monkeypatch, capsys):
+def test_a_qz_failure_names_the_vehicle_file_and_flight_time(qz_fails, capsys):
     """Extreme parameters can make LAPACK's QZ fail: one line naming the file and flight time,
     exit 2 (issue 16 item 9: it named no file)."""
-    import scipy.linalg.lapack
-
-    real = scipy.linalg.lapack.dggev
-
-    def failing(*args, **kwargs):
-        out = list(real(*args, **kwargs))
-        out[-1] = 7                                          # LAPACK info: the QZ iteration failed
-        return tuple(out)
-    monkeypatch.setattr(scipy.linalg.lapack, "dggev", failing)
     vehicle = str(model_path("vehicles/large_booster_seed000.toml"))
     rc = main(["margins", vehicle, "--time", "max_q"])
     err = capsys.readouterr().err.strip().splitlines()

@@ -82,7 +82,7 @@ def test_chunks_of_any_size_give_the_same_rows():
 
 @pytest.mark.slow
 def test_the_local_cluster_keeps_glibcs_malloc_and_one_blas_thread(client2):
-    """Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536 (17-30 % slower analyses, bench_campaign.py);
+    """Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536 (48-58 % slower campaigns, bench_campaign.py --dask-malloc);
     the campaign's cluster removes it and keeps one thread per worker."""
     def worker_env():
         from threadpoolctl import threadpool_info
@@ -227,22 +227,14 @@ def test_the_figures_of_a_summary(tmp_path):
     assert all(p.stat().st_size > 1000 for p in paths)
 
 
-def test_a_numerical_fault_on_a_worker_names_the_file_and_flight_time(monkeypatch, tmp_path):
+def test_a_numerical_fault_on_a_worker_names_the_file_and_flight_time(qz_fails, tmp_path):
     """A QZ failure inside a task (extreme parameters) is one InputFileError naming the vehicle file,
     the flight time and the cases, not a bare error from a worker (in-process workers, so that the
     patched LAPACK reaches them)."""
-    import scipy.linalg.lapack
     from distributed import Client, LocalCluster
 
     from workbench.core.errors import InputFileError
 
-    real = scipy.linalg.lapack.dggev
-
-    def failing(*args, **kwargs):
-        out = list(real(*args, **kwargs))
-        out[-1] = 7                                          # LAPACK info: the QZ iteration failed
-        return tuple(out)
-    monkeypatch.setattr(scipy.linalg.lapack, "dggev", failing)
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None,
                       silence_logs=40) as cluster, Client(cluster) as client:
         with pytest.raises(InputFileError) as info:
