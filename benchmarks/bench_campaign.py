@@ -13,8 +13,8 @@ modes, 50 Hz autopilot), default dispersion.
    (the campaign's default chunks, ``--chunk-cases``).  Every BLAS runs one thread (set before
    numpy is imported), in process as on a Dask worker.  The clusters are the campaign's own
    (:func:`~workbench.launch_vehicle.campaign.local_cluster`: Dask's nanny setting
-   ``MALLOC_TRIM_THRESHOLD_=65536`` removed, which made a worker 17 to 30 % slower than this
-   process; ``--dask-malloc`` keeps it, to show the difference).
+   ``MALLOC_TRIM_THRESHOLD_=65536`` removed, which made a one-worker campaign 48 to 58 % slower;
+   ``--dask-malloc`` keeps it, to show the difference).
    The workers are warmed first (imports, compiled kernels), as on a running cluster.
 3. **Memory** (``--memory``): the peak resident memory of the campaign's own process and of its
    worker, each campaign in a fresh interpreter, at 1,000 and at 20,000 cases of one flight time:

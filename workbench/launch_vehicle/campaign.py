@@ -259,8 +259,8 @@ def local_cluster(workers: int | None = None):
     Dask's nanny starts every worker with ``MALLOC_TRIM_THRESHOLD_=65536`` (its
     ``distributed.nanny.pre-spawn-environ``), which makes glibc hand memory back to the system
     after every few small arrays: the vectorized analysis allocates thousands of them per block
-    and ran 17 to 30 % slower on such a worker than in process (measured by
-    ``benchmarks/bench_campaign.py``).  This cluster's workers keep glibc's default (dynamic)
+    and a one-worker campaign ran 48 to 58 % slower on such workers than without it (measured by
+    ``benchmarks/bench_campaign.py --dask-malloc``).  This cluster's workers keep glibc's default (dynamic)
     threshold and still get one BLAS/OpenMP thread.  Workers started by hand (``dask worker``)
     get Dask's setting unless the environment says otherwise (README).
 
