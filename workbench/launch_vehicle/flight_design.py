@@ -346,6 +346,7 @@ class FlightDesign:
     seconds: float = 0.0
     unfiltered_aero: dict = field(default_factory=dict)   # label -> (aero gain margin dB, Hz, criterion dB), no filter
     form: str = "fourth_order_sections"     # the flown realization (biquads when 4th-order sections miss in float32)
+    dispersed: dict = field(default_factory=dict)   # time label -> [CriterionReach] (launch_vehicle.flight_dispersed)
 
     @property
     def passed(self) -> bool:
@@ -365,7 +366,7 @@ def _margin_frequency(res, key: str) -> float | None:
 def design_for_flight(vehicle: Vehicle, times=None, *, base: Requirements | None = None, drop_base_phase=(),
                       orders=(8, 10, 12), starts: int = 8, seed: int = 0, max_rounds: int = 8,
                       need_db: float = 0.2, need_deg: float = 1.5, rate_gain_db: float | None = None,
-                      name: str = "", progress=None, **row_options) -> FlightDesign:
+                      name: str = "", progress=None, extra_rows=(), **row_options) -> FlightDesign:
     """Design one rate filter for every analysed time of ``vehicle`` (module docstring).
 
     Parameters
@@ -390,6 +391,9 @@ def design_for_flight(vehicle: Vehicle, times=None, *, base: Requirements | None
         The passband gain of the flown filter (dB); default the least ``max_db`` of the base
         set's two-sided (passband) gain rows less 0.1 dB, 0 without a base: at max-q the
         rate-path gain raises both the aero gain margin and the rigid phase margin.
+    extra_rows : sequence of Row
+        Rows added to the derived ones (e.g. from dispersed vehicles,
+        :func:`~workbench.launch_vehicle.flight_dispersed.robust_rows`).
     **row_options
         Those of :func:`flight_rows`.
 
@@ -407,6 +411,7 @@ def design_for_flight(vehicle: Vehicle, times=None, *, base: Requirements | None
     gain_db = float(rate_gain_db)
     rows, loops = flight_rows(vehicle, times, base=base, drop_base_phase=drop_base_phase, rate_gain_db=gain_db,
                               **row_options)
+    rows = rows + list(extra_rows)
     sample = next(iter(loops.values())).sample_time_s
     aero = {}
     for lab, rp in loops.items():

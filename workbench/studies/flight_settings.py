@@ -8,7 +8,11 @@ flown filter's passband gain; default from the requirement set's passband rows),
 vehicle-derived ones replace), ``acceptance_fraction`` (of dispersed cases that must meet each
 criterion, default 0.99), ``campaign_cases`` (cases of a whole-flight dispersion campaign with the
 flown filter at every analysed time, on Dask: :func:`workbench.launch_vehicle.campaign.run_campaign`;
-default 0, none; needs a trajectory vehicle).  See :mod:`workbench.launch_vehicle.flight_design`.
+default 0, none; needs a trajectory vehicle), ``reach_gain_db`` / ``reach_phase_deg`` (half-ranges of the
+constant changes of the flown filter's response scanned over the dispersed cases of every criterion
+that misses the acceptance rule, five steps each: what one rate filter can reach,
+:mod:`workbench.launch_vehicle.flight_dispersed`; default 2 dB, 20 deg; 0 turns the scan off).
+See :mod:`workbench.launch_vehicle.flight_design`.
 """
 
 from __future__ import annotations
@@ -32,6 +36,8 @@ class FlightSettings:
     drop_phase_rows: tuple[int, ...] = ()
     acceptance_fraction: float = 0.99
     campaign_cases: int = 0
+    reach_gain_db: float = 2.0
+    reach_phase_deg: float = 20.0
 
 
 def parse_flight(t, n_base_phase: int, max_order: int, max_starts: int, trajectory: bool = True) -> FlightSettings:
@@ -56,5 +62,8 @@ def parse_flight(t, n_base_phase: int, max_order: int, max_starts: int, trajecto
     if campaign and not trajectory:
         raise t.error("campaign_cases", "a campaign needs a trajectory vehicle file "
                       "(docs/formats/vehicle-trajectory.md)")
+    reach_g = t.number("reach_gain_db", 2.0, lo=0.0, hi=12.0)
+    reach_p = t.number("reach_phase_deg", 20.0, lo=0.0, hi=90.0)
     t.finish()
-    return FlightSettings(times, orders, starts, rounds, gain, need_db, need_deg, drop, frac, campaign)
+    return FlightSettings(times, orders, starts, rounds, gain, need_db, need_deg, drop, frac, campaign, reach_g,
+                          reach_p)

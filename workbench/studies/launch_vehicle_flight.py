@@ -41,7 +41,40 @@ def run_flight(study, s, vehicle, table1, progress) -> FlightDesign:
                                starts=f.starts, seed=study.seed, max_rounds=f.max_rounds, need_db=f.need_db,
                                need_deg=f.need_deg, rate_gain_db=f.rate_gain_db,
                                name=f"Whole-flight filter ({study.name})", progress=say)
+    if f.reach_gain_db > 0 and f.reach_phase_deg > 0 and s.margins_filter == "flight" and s.dispersion_cases:
+        fd.dispersed = dispersed_reach_of(study, s, vehicle, fd, table1, progress)
     return fd
+
+
+def dispersed_reach_of(study, s, vehicle, fd: FlightDesign, table1, progress) -> dict:
+    """What one rate filter can reach over the study's dispersed cases at every dispersed flight time
+    (:func:`~workbench.launch_vehicle.flight_dispersed.flight_time_reach`: the same cases as the study's
+    dispersion, seed ``study.seed``): time label -> ``(reach, attitude-decided modes)``."""
+    import types
+
+    from workbench.launch_vehicle.autopilot import PDAutopilot
+    from workbench.launch_vehicle.dispersions import DispersionSpec, sample_dispersions
+    from workbench.launch_vehicle.flight_dispersed import attitude_decided, flight_time_reach
+    from workbench.launch_vehicle.margins import Criteria
+
+    f = s.flight
+    spec = DispersionSpec(**s.dispersion)
+    damping_lo = min(spec.bending_damping_scale[0], spec.slosh_damping_scale[0])
+    drop = set(f.drop_phase_rows)
+    base = types.SimpleNamespace(gain=list(table1.gain), phase=[p for k, p in enumerate(table1.phase) if k not in drop])
+    out = {}
+    with progress.bar(f"launch vehicle: what one filter can reach over the dispersions ({s.dispersion_cases} cases)",
+                      len(s.dispersion_flight_times)) as bar:
+        for t in s.dispersion_flight_times:
+            ft = vehicle.times[t]
+            crit = Criteria.from_mapping({**(ft.criteria or {}), **(s.criteria or {})}, study.path, "criteria")
+            ap = dataclasses.replace(PDAutopilot.from_flight_time(ft), rate_filter=None)
+            cases = sample_dispersions(ft, spec, s.dispersion_cases, study.seed, ap)
+            skip = attitude_decided(ft, ap, crit, damping_lo)
+            out[t] = (flight_time_reach(ft, ap, crit, fd.filter, cases, f.acceptance_fraction, gain_db=f.reach_gain_db,
+                                        phase_deg=f.reach_phase_deg, base=base, exclude=skip), skip)
+            bar.advance()
+    return out
 
 
 def flight_campaign(study, s, fd: FlightDesign, spec, progress) -> tuple[list[SummaryRow], Section] | None:
@@ -93,6 +126,28 @@ def verification_rows(fd: FlightDesign, prefix: str = "whole flight") -> list[Su
                                float(t.worst_slack), v[1], 0.0, float(t.worst_slack), ">=", t.worst_name,
                                bool(t.passed), "closed loop " + ("stable" if t.closed_loop_stable else "UNSTABLE")
                                + (f"; failing: {', '.join(failing)}" if failing else "")))
+    return rows + reach_rows(fd)
+
+
+def _best(r) -> float:
+    return r.fraction_best if r.fraction_best_base is None else min(r.fraction_best, r.fraction_best_base)
+
+
+def reach_rows(fd: FlightDesign) -> list[SummaryRow]:
+    """Per dispersed time and criterion that misses the rule: the most cases one constant change of
+    the flown filter's response near that criterion's frequency meets (within the base rows; PASS:
+    the rule is reachable for that criterion alone)."""
+    rows = []
+    for t, (reach, _) in fd.dispersed.items():
+        for r in reach:
+            b = _best(r)
+            g, p = (r.rule_gain_db, r.rule_phase_deg) if r.rule_gain_db is not None else (r.gain_db, r.phase_deg)
+            rows.append(SummaryRow(f"dispersed reach, {t}: {r.criterion} met at best", 100 * b, "% of cases",
+                                   100 * r.required_fraction, 100 * (b - r.required_fraction), ">=",
+                                   f"{g:+.1f} dB, {p:+.0f} deg at {r.frequency_hz[1]:.3g} Hz",
+                                   bool(r.reachable_in_base),
+                                   f"one constant change of the response, this criterion alone ({r.cases} cases; "
+                                   f"{100 * r.fraction_now:.1f} % now)"))
     return rows
 
 
@@ -142,8 +197,63 @@ def _acceptance_text(acc: dict, fraction: float) -> str:
              + (f", {a['worst_slack']:+.2f} from the criterion" if a["worst_slack"] is not None else "") + ")"
              for t, a in bad]
     return (rule + " It is NOT met: " + "; ".join(parts) + ". The nominal margins pass at every analysed "
-            "flight time; these dispersed shortfalls are what the estimated vehicle and the dispersion ranges "
-            "leave, with the filter designed to the nominal rows.")
+            "flight time; the filter is designed to the nominal rows.")
+
+
+def reach_text(fd: FlightDesign) -> str:
+    """The paragraph on what one rate filter can reach over the dispersed cases (computed, see
+    :mod:`workbench.launch_vehicle.flight_dispersed`); empty without that analysis."""
+    from workbench.launch_vehicle.flight_dispersed import time_conflicts
+
+    items = [r for reach, _ in fd.dispersed.values() for r in reach]
+    if not items:
+        return ""
+    r0 = items[0]
+    g_lo, g_hi, p_lo, p_hi = r0.scanned
+    text = (f"What one rate filter can reach over the dispersed cases. For every criterion that misses the rule "
+            "(the modes the attitude path decides excepted, above), every dispersed case's loop is split as "
+            "L = A + R H and the flown filter's response is multiplied by each constant change of a 5 x 5 scan "
+            f"({g_lo:+g}..{g_hi:+g} dB, {p_lo:+g}..{p_hi:+g} deg) near that criterion's frequency (the model of the "
+            "design loop's cuts; the cases that fail or nearly fail are scanned, the others counted as meeting it, "
+            "so a best fraction is an upper bound). ")
+    alone = [r for r in items if r.reachable_in_base]
+    short = [r for r in items if not r.reachable_in_base]
+    if alone:
+        text += (f"{len(alone)} of {len(items)} criteria can each be met alone, within Table 1's rows, by one such "
+                 "change: " + "; ".join(
+                     f"{r.criterion} at {r.time_label} ({100 * r.fraction_now:.1f} % now) by "
+                     f"{r.rule_gain_db:+.1f} dB, {r.rule_phase_deg:+.0f} deg at {r.frequency_hz[1]:.3g} Hz "
+                     f"({100 * _best(r):.1f} %)" for r in alone)
+                 + ". So these are not shown unreachable by the data: they are missed because one filter must give all "
+                   "of these changes at once, at frequencies "
+                 f"{min(r.frequency_hz[1] for r in alone):.3g}-{max(r.frequency_hz[1] for r in alone):.3g} Hz, "
+                   "which the filter designed to the nominal rows does not. ")
+    if short:
+        parts = []
+        for r in short:
+            inside = (f", {100 * r.fraction_best_base:.1f} % within Table 1's rows there ({r.base_bounds})"
+                      if r.fraction_best_base is not None and r.fraction_best_base < r.fraction_best else "")
+            q = f"{r.quantile_slack:+.2f} {r.unit}" if np.isfinite(r.quantile_slack) else "n/a"
+            parts.append(f"{r.criterion} at {r.time_label}: at best {100 * r.fraction_best:.1f} % of the cases "
+                         f"(by {r.gain_db:+.1f} dB, {r.phase_deg:+.0f} deg at {r.frequency_hz[1]:.3g} Hz){inside}, "
+                         f"{_best_short(r):.1f} points short of the rule; the rule's case misses it by {q}"
+                         + (f"; {r.witness}" if r.witness else ""))
+        text += ("Criteria no single change of the filter response meets in the rule's share of the cases: "
+                 + "; ".join(parts) + ". The conflicting cases are of one flight time, so a filter schedule "
+                 "cannot help. ")
+    conflicts = time_conflicts({t: v[0] for t, v in fd.dispersed.items()})
+    if conflicts:
+        text += ("Different flight times need changes no one filter gives at the same frequency, where a scheduled "
+                 "set (one filter per flight-time segment) would help: " + "; ".join(
+                     f"{a.criterion} at {a.time_label} and {b.criterion} at {b.time_label} near "
+                     f"{a.frequency_hz[1]:.3g} Hz" for a, b in conflicts) + ".")
+    else:
+        text += "No two flight times need conflicting changes at one frequency: a filter schedule is not the lever."
+    return text
+
+
+def _best_short(r) -> float:
+    return max(0.0, 100 * (r.required_fraction - _best(r)))
 
 
 def _gain_text(fd: FlightDesign) -> str:
@@ -241,4 +351,17 @@ def flight_section(fd: FlightDesign, acc: dict, fraction: float, requirements_ta
                  Table(("flight time", "criterion", "cases meeting, %", "cases failing", "worst case", "worst slack",
                         "rule"), rows, "Dispersed cases meeting each criterion with the whole-flight filter.",
                        "flight-acceptance", (None, None, ".1f", None, None, "+.2f", None))]
+    if fd.dispersed and any(v[0] for v in fd.dispersed.values()):
+        reach = [(r.time_label, r.criterion, 100 * r.fraction_now, 100 * r.fraction_best,
+                  None if r.fraction_best_base is None else 100 * r.fraction_best_base,
+                  "none" if r.rule_gain_db is None else f"{r.rule_gain_db:+.1f} dB, {r.rule_phase_deg:+.0f} deg",
+                  r.frequency_hz[1], f"{r.frequency_hz[0]:.3g}-{r.frequency_hz[2]:.3g}", r.scanned_cases,
+                  "reachable alone" if r.reachable_in_base else "UNREACHABLE")
+                 for reach_t, _ in fd.dispersed.values() for r in reach_t]
+        body += [Paragraph(reach_text(fd)),
+                 Table(("flight time", "criterion", "meeting now, %", "at best, %", "within Table 1, %",
+                        "least change meeting the rule", "at, Hz", "failing cases, Hz", "scanned cases", "verdict"),
+                       reach, "What one constant change of the flown filter's response near each criterion's "
+                       "frequency reaches over the dispersed cases (each criterion alone).", "flight-reach",
+                       (None, None, ".1f", ".1f", ".1f", None, ".3g", None, None, None))]
     return Section("One filter for the whole flight", body, label="whole-flight")

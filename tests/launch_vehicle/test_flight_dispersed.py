@@ -1,0 +1,120 @@
+"""What one rate filter can reach over dispersed vehicles (issue 19): the batched rate-path model
+of the dispersed cases agrees with the dispersion on the true filtered loop, the scan's fractions
+are upper bounds that include the flown filter, and its rows and schedule test read it right."""
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from workbench.core.filters import Filter, Section, tustin_section
+from workbench.launch_vehicle.autopilot import PDAutopilot
+from workbench.launch_vehicle.dispersions import DispersionSpec, run_dispersion, sample_dispersions
+from workbench.launch_vehicle.flight_design import Row
+from workbench.launch_vehicle.flight_dispersed import (
+    CriterionReach,
+    attitude_decided,
+    dispersed_rate_path,
+    dispersed_reach,
+    reach_scan,
+    robust_rows,
+    time_conflicts,
+)
+from workbench.launch_vehicle.margins import Criteria
+from workbench.launch_vehicle.vehicle import read_vehicle
+
+ROOT = Path(__file__).resolve().parents[2]
+VEHICLE = ROOT / "models" / "vehicles" / "large_booster_seed000.toml"
+
+
+def _lowpass(hz=1.2, zeta=0.5, T=0.02) -> Filter:
+    w = 2 * math.pi * hz
+    s = Section(np.array([0.0, 0.0, w * w]), np.array([1.0, 2 * zeta * w, w * w]), "s", None)
+    return Filter([tustin_section(s, T)], name="low-pass")
+
+
+@pytest.fixture(scope="module")
+def setup():
+    ft = read_vehicle(VEHICLE).time("max_q")
+    crit = Criteria.from_mapping(ft.criteria, "x", "criteria")
+    ap = dataclasses.replace(PDAutopilot.from_flight_time(ft), rate_filter=None)
+    cases = sample_dispersions(ft, DispersionSpec(), 24, 7, ap)
+    return ft, crit, ap, cases, dispersed_rate_path(ft, ap, crit, cases)
+
+
+def test_dispersed_rate_path_equals_the_dispersion_with_the_filter(setup):
+    """A_i + R_i H of every dispersed case gives the margins run_dispersion finds on the filtered loops."""
+    ft, crit, ap, cases, drp = setup
+    filt = _lowpass()
+    truth = run_dispersion(ft, autopilot=dataclasses.replace(ap, rate_filter=filt), criteria=crit, cases=cases)
+    model = drp.margins(filt, [1.0]).margin_slack()
+    for k, v in truth.margins.margin_slack().items():
+        ok = np.isfinite(v)
+        assert np.array_equal(ok, np.isfinite(model[k])), k
+        assert np.allclose(model[k][ok], v[ok], atol=0.05), (k, np.max(np.abs(model[k][ok] - v[ok])))
+
+
+def test_scan_holds_the_flown_filter_and_factor_major_order(setup):
+    """The scan's (0 dB, 0 deg) cell is the flown filter; a case subset and several factors keep order."""
+    _, _, _, _, drp = setup
+    filt = _lowpass()
+    base = drp.margins(filt, [1.0]).margin_slack()
+    cases = np.array([3, 0, 11])
+    S = reach_scan(drp, filt, ["rigid_phase_margin", "aero_gain_margin"], [-1.0, 0.0, 1.0], [-10.0, 0.0], cases)
+    assert S["rigid_phase_margin"].shape == (3, 2, 3)
+    for k in S:
+        ref = np.where(np.isfinite(base[k][cases]), base[k][cases], -np.inf)
+        assert np.allclose(S[k][1, 1], ref, atol=1e-9)
+    # more gain on the rate path at the rigid crossover moves it and changes the phase margin: cells differ
+    assert not np.allclose(S["rigid_phase_margin"][0, 1], S["rigid_phase_margin"][2, 1])
+
+
+def test_reach_is_an_upper_bound_that_includes_the_flown_filter(setup):
+    """Every criterion short of the rule is scanned; its best fraction is at least the flown filter's,
+    the fraction now is the model's, and the best factor is one of the scanned cells."""
+    _, _, _, _, drp = setup
+    filt = _lowpass(hz=0.9, zeta=0.4)            # a poor filter: some criteria miss a strict rule
+    slack = drp.margins(filt, [1.0]).margin_slack()
+    out = dispersed_reach(drp, filt, 1.0, gains_db=[-2.0, 0.0, 2.0], phases_deg=[-20.0, 0.0, 20.0], near=4)
+    short = {k for k, v in slack.items() if k != "delay_margin" and np.mean(v >= 0) < 1.0}
+    assert short and {r.criterion for r in out} == short
+    for r in out:
+        assert r.fraction_best >= r.fraction_now - 1e-12
+        assert math.isclose(r.fraction_now, float(np.mean(slack[r.criterion] >= 0)))
+        assert r.gain_db in (-2.0, 0.0, 2.0) and r.phase_deg in (-20.0, 0.0, 20.0)
+        assert r.reachable == (r.fraction_best >= 1.0) and (r.rule_gain_db is None) == (not r.reachable)
+        assert r.scanned_cases <= drp.n
+
+
+def test_robust_rows_bound_the_side_the_change_moved():
+    filt = _lowpass()
+    r = CriterionReach("max_q", "rigid_phase_margin", "deg", 10, 10, 0.99, 0.8, 1.0, 0.0, 10.0, 1.0,
+                       (0.15, 0.18, 0.2), (-2, 2, -20, 20), "", (0, 0, 10, 20), 1.0, 10.0)
+    rows = robust_rows([r], filt, Row)
+    assert {(x.kind, x.lo is not None, x.hi is not None) for x in rows} == {("phase", True, False),
+                                                                            ("gain", True, False)}
+    ph = next(x for x in rows if x.kind == "phase")
+    assert ph.frequency_hz == 0.18 and ph.lo == pytest.approx(
+        float(np.degrees(np.angle(filt.response(np.array([0.18]))[0]))) + 10.0, abs=1e-6)
+    assert robust_rows([dataclasses.replace(r, rule_gain_db=None, rule_phase_deg=None)], filt, Row) == []
+
+
+def test_time_conflicts_need_different_times_same_frequency_and_no_common_change():
+    def reach(t, f, cells):
+        return CriterionReach(t, "x", "dB", 10, 10, 0.99, 0.5, 1.0, 0.0, 0.0, 0.0, (f, f, f), (-2, 2, -20, 20),
+                              rule_gain_db=0.0, rule_phase_deg=0.0, rule_cells=cells)
+    a, b = reach("liftoff", 0.75, ((0.0, -10.0),)), reach("max_q", 0.74, ((-2.0, 0.0),))
+    assert time_conflicts({"liftoff": [a], "max_q": [b]}) == [(a, b)]
+    c = reach("max_q", 0.74, ((0.0, -10.0), (-2.0, 0.0)))
+    assert time_conflicts({"liftoff": [a], "max_q": [c]}) == []                  # a common change serves both
+    assert time_conflicts({"liftoff": [a], "max_q": [reach("max_q", 1.3, ((-2.0, 0.0),))]}) == []
+    assert time_conflicts({"max_q": [dataclasses.replace(a, time_label="max_q"), b]}) == []
+
+
+def test_attitude_decided_names_bending_2_at_max_q(setup):
+    """The attitude path alone decides bending 2 at max-q (seed 000 booster, damping scale 0.5)."""
+    ft, crit, ap, _, _ = setup
+    assert "bending_2" in attitude_decided(ft, ap, crit, 0.5)
+    assert attitude_decided(ft, ap, crit, 1.0) == []
