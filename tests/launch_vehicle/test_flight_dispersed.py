@@ -118,3 +118,24 @@ def test_attitude_decided_names_bending_2_at_max_q(setup):
     ft, crit, ap, _, _ = setup
     assert "bending_2" in attitude_decided(ft, ap, crit, 0.5)
     assert attitude_decided(ft, ap, crit, 1.0) == []
+
+
+@pytest.mark.slow
+def test_shipped_study_reach_is_of_the_study_dispersion(launch_vehicle_study_run):
+    """The shipped study scans the cases its dispersion judges: the reach's fraction now is the
+    acceptance fraction of every scanned criterion, each criterion short of the rule is scanned or
+    decided by the attitude path, and the nominal design still passes at every analysed time."""
+    from workbench.studies.launch_vehicle_flight import acceptance
+    _, outcome, _ = launch_vehicle_study_run
+    res = outcome.results
+    fd = res["flight"]
+    assert fd.passed and set(fd.dispersed) == set(res["dispersions"])
+    for t, (reach, skipped) in fd.dispersed.items():
+        acc = {a["criterion"]: a for a in acceptance(res["dispersions"][t], 0.99)}
+        short = {k for k, a in acc.items() if not a["passed"] and k not in ("delay_margin", "closed loop stable")}
+        assert short <= {r.criterion for r in reach} | set(skipped), t
+        for r in reach:
+            assert math.isclose(r.fraction_now, acc[r.criterion]["fraction"], abs_tol=1e-3), (t, r.criterion)
+            assert r.fraction_best >= r.fraction_now
+    names = {r.name for r in outcome.report.summary}
+    assert any(n.startswith("dispersed reach, max_q: ") for n in names)
