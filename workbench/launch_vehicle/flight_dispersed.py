@@ -183,7 +183,8 @@ class CriterionReach:
     scanned: tuple                      # gain dB lo, hi; phase deg lo, hi
     witness: str = ""                   # two cases no factor serves both, or one no factor serves
     meets_rule: tuple = ()              # (gain lo, hi dB, phase lo, hi deg) of the factors that meet the rule
-    rule_gain_db: float | None = None   # the factor nearest to p = 1 that meets the rule (None: none does)
+    rule_gain_db: float | None = None   # the factor nearest to p = 1 that meets the rule (within the base
+                                        # rows when they bound it; None: none does)
     rule_phase_deg: float | None = None
     fraction_best_base: float | None = None     # the best factor the base rows allow at the median frequency
     base_bounds: str = ""               # the base rows there (absolute gain dB / phase deg of the flown filter)
@@ -280,15 +281,17 @@ def _reach(label, name, unit, slack0, f0, S, G, P, scanned, fraction, allowed=No
     meets = frac >= fraction
     rule = ((float(G[meets].min()), float(G[meets].max()), float(P[meets].min()), float(P[meets].max()))
             if meets.any() else ())
-    rg = rp = None
-    if meets.any():
-        kr = int(np.argmin(np.where(meets, dist, np.inf)))
-        rg, rp = float(G.ravel()[kr]), float(P.ravel()[kr])
     fb, bounds = None, ""
+    pick = meets
     if allowed is not None:
         ok_b, bounds = allowed(fq[1])
         if ok_b is not None:
             fb = float(frac[ok_b].max()) if ok_b.any() else 0.0
+            pick = meets & ok_b                 # the least change the base rows allow
+    rg = rp = None
+    if pick.any():
+        kr = int(np.argmin(np.where(pick, dist, np.inf).ravel()))
+        rg, rp = float(G.ravel()[kr]), float(P.ravel()[kr])
     cells = tuple((float(g), float(ph)) for g, ph in zip(G[meets], P[meets], strict=True))
     return CriterionReach(label, name, unit, n, int(S.shape[2]), fraction, float(np.mean(slack0 >= 0)), best,
                           float(G[a, b]), float(P[a, b]), q, fq, scanned, witness, rule, rg, rp, fb, bounds, cells)
