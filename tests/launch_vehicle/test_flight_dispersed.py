@@ -15,6 +15,7 @@ from workbench.launch_vehicle.dispersions import DispersionSpec, run_dispersion,
 from workbench.launch_vehicle.flight_design import Row
 from workbench.launch_vehicle.flight_dispersed import (
     CriterionReach,
+    DispersedCheck,
     attitude_decided,
     dispersed_rate_path,
     dispersed_reach,
@@ -150,3 +151,36 @@ def test_shipped_study_reach_is_of_the_study_dispersion(launch_vehicle_study_run
     tight = min(items, key=_best)
     assert (tight.time_label, tight.criterion) == ("max_q", "slosh_LOX")
     assert "bending_2" in fd.dispersed["max_q"][1]
+
+
+def test_design_loop_cuts_the_dispersed_rows_and_keeps_their_check():
+    """The design loop's ``dispersed`` hook: its rows are cut into the next round's rows (source
+    ``dispersed``), its info is the returned design's, and a round that adds rows is not the last."""
+    from workbench.core.requirements import read_requirements
+    from workbench.launch_vehicle.flight_design import design_for_flight
+    traj = read_vehicle(ROOT / "models" / "vehicles" / "large_booster_seed000_trajectory.toml")
+    table1 = read_requirements(ROOT / "models" / "filters" / "seed000_table1.toml")
+    calls = []
+
+    def hook(flown, k):
+        calls.append(k)
+        rows = [Row("gain", None, 0.5, band_hz=(1.25, 1.35), source="dispersed", rationale=f"dispersed {k}: test")]
+        return {"round": k}, (rows if k == 0 else []), 2 - min(k, 1)
+    fd = design_for_flight(traj, [("max_q", 72.0)], base=table1, drop_base_phase=[0], orders=(8,), starts=1,
+                           max_rounds=3, dispersed=hook)
+    assert fd.report.passed and calls == [0, 1]           # round 0 cut a row, round 1 none: the loop ends there
+    assert fd.rounds[0].cuts == ("dispersed 0: test",) and fd.dispersed == {"round": 1}
+    assert [r.rationale for r in fd.rows if r.source == "dispersed"] == ["dispersed 0: test"]
+
+
+def test_dispersed_check_scans_and_rows_only_the_chosen_criteria(setup):
+    ft, crit, ap, cases, _ = setup
+    filt = _lowpass(hz=0.9, zeta=0.4)
+    chk = DispersedCheck({"max_q": (ft, ap, crit, cases)}, 1.0, base=None, row_criteria=("rigid_phase_margin",),
+                         row_type=Row)
+    info, rows, short = chk(filt, 0)
+    reach, skip = info["max_q"]
+    assert short == len(reach) and "bending_2" in skip and all(r.criterion != "bending_2" for r in reach)
+    assert all(r.rationale.split(": ")[1].startswith("max_q rigid_phase_margin") for r in rows)
+    pm = [r for r in reach if r.criterion == "rigid_phase_margin" and r.reachable]
+    assert bool(rows) == bool(pm and (pm[0].rule_gain_db or pm[0].rule_phase_deg))

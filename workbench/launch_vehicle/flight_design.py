@@ -366,7 +366,7 @@ def _margin_frequency(res, key: str) -> float | None:
 def design_for_flight(vehicle: Vehicle, times=None, *, base: Requirements | None = None, drop_base_phase=(),
                       orders=(8, 10, 12), starts: int = 8, seed: int = 0, max_rounds: int = 8,
                       need_db: float = 0.2, need_deg: float = 1.5, rate_gain_db: float | None = None,
-                      name: str = "", progress=None, extra_rows=(), **row_options) -> FlightDesign:
+                      name: str = "", progress=None, extra_rows=(), dispersed=None, **row_options) -> FlightDesign:
     """Design one rate filter for every analysed time of ``vehicle`` (module docstring).
 
     Parameters
@@ -394,6 +394,12 @@ def design_for_flight(vehicle: Vehicle, times=None, *, base: Requirements | None
     extra_rows : sequence of Row
         Rows added to the derived ones (e.g. from dispersed vehicles,
         :func:`~workbench.launch_vehicle.flight_dispersed.robust_rows`).
+    dispersed : callable, optional
+        ``dispersed(flown, round) -> (info, rows, short)`` after every round whose design meets its
+        rows (e.g. :class:`~workbench.launch_vehicle.flight_dispersed.DispersedCheck`): ``rows`` are cut
+        with the nominal ones (a dispersed requirement), ``short`` counts the criteria still missing
+        the rule (fewer is better among designs that pass as many nominal times), ``info`` is kept
+        as :attr:`FlightDesign.dispersed`.
     **row_options
         Those of :func:`flight_rows`.
 
@@ -423,6 +429,7 @@ def design_for_flight(vehicle: Vehicle, times=None, *, base: Requirements | None
     unreachable: list[str] = []
     label_time = dict(times)
     best = None
+    best_score: tuple = ()
     good_rows: list[Row] | None = None          # the rows of the last design that met every row
     last_cuts: list[list[Row]] = []
     for k in range(max_rounds):
@@ -500,6 +507,13 @@ def design_for_flight(vehicle: Vehicle, times=None, *, base: Requirements | None
                                  rationale=f"{why}: gain {'>=' if lo is not None else '<='} {g:.2f} dB"))
             if group:
                 groups.append(group)
+        d_info: dict = {}
+        d_rows: list[Row] = []
+        d_short = 0
+        if dispersed is not None and report.passed:
+            d_info, d_rows, d_short = dispersed(flown, k)
+            if d_rows:
+                groups.append(list(d_rows))
         cuts = [c for g in groups for c in g]
         rounds.append(DesignRound(k, order_list[oi], gain_db, report.passed, sum(t.passed for t in ver.times),
                                   len(ver.times), tuple(failing), tuple(c.rationale for c in cuts),
@@ -508,11 +522,11 @@ def design_for_flight(vehicle: Vehicle, times=None, *, base: Requirements | None
         say(f"round {k}: order {order_list[oi]}, rate gain {gain_db:+.2f} dB, rows {verdict},"
             f" {rounds[-1].times_passed}/{len(ver.times)} times pass")
         cand = FlightDesign(flown, req, list(rows), gain_db, res, report, ver, rounds, unreachable,
-                            unfiltered_aero=aero, form=form)
-        if best is None or (report.passed, sum(t.passed for t in ver.times)) >= \
-                (best.report.passed, sum(t.passed for t in best.verification.times)):
-            best = cand
-        if report.passed and ver.passed:
+                            unfiltered_aero=aero, form=form, dispersed=d_info)
+        score = (report.passed, sum(t.passed for t in ver.times), -d_short)
+        if best is None or score >= best_score:
+            best, best_score = cand, score
+        if report.passed and ver.passed and not d_rows:
             break
         if not cuts or (not report.passed and good_rows is None):
             break           # nothing to cut, or a design that misses its own rows: cuts from it would mislead
@@ -559,11 +573,11 @@ def _replace_cuts(rows: list[Row], cuts: list[Row]) -> list[Row]:
     out = list(rows)
     for c in cuts:
         f = c.frequency_hz if c.kind == "phase" else math.sqrt(c.band_hz[0] * c.band_hz[1])
-        same = [r for r in out if r.source == "cut" and r.kind == c.kind and (r.lo is None) == (c.lo is None)
+        same = [r for r in out if r.source == c.source and r.kind == c.kind and (r.lo is None) == (c.lo is None)
                 and math.isclose(f, r.frequency_hz if r.kind == "phase" else math.sqrt(r.band_hz[0] * r.band_hz[1]),
                                  rel_tol=0.03)]
         # a cut on the other side at that frequency came from an earlier filter: a contradiction drops it
-        other = [r for r in out if r.source == "cut" and r.kind == c.kind and (r.lo is None) != (c.lo is None)
+        other = [r for r in out if r.source == c.source and r.kind == c.kind and (r.lo is None) != (c.lo is None)
                  and math.isclose(f, r.frequency_hz if r.kind == "phase" else math.sqrt(r.band_hz[0] * r.band_hz[1]),
                                   rel_tol=0.03)
                  and ((c.lo is not None and r.hi is not None and c.lo > r.hi)

@@ -25,7 +25,8 @@ case at once:
   over the frequencies the margin depends on) is the one the design loop's cuts make; the spread
   of the criterion's frequency over the failing cases is reported with it;
 * :func:`attitude_decided` names the gain-stabilized modes the attitude path alone already decides
-  (no rate filter can help them); :func:`flight_time_reach` runs the scan for one flight time.
+  (no rate filter can help them); :class:`DispersedCheck` runs the scan for several flight times after
+  every design round and gives rows for chosen criteria (the ``dispersed`` hook of the design loop).
 
 Rows from several criteria at once need not be jointly feasible: each criterion is scanned alone.
 """
@@ -48,7 +49,7 @@ from workbench.launch_vehicle.rate_path import _gain_filter
 from workbench.launch_vehicle.vehicle import FlightTime
 
 __all__ = ["DispersedRatePath", "dispersed_rate_path", "reach_scan", "CriterionReach", "dispersed_reach",
-           "robust_rows", "attitude_decided", "flight_time_reach", "time_conflicts", "GAINS_DB", "PHASES_DEG"]
+           "robust_rows", "attitude_decided", "DispersedCheck", "time_conflicts", "GAINS_DB", "PHASES_DEG"]
 
 GAINS_DB = np.arange(-3.0, 3.01, 0.5)          # the scanned constant changes of the filter response
 PHASES_DEG = np.arange(-30.0, 30.1, 5.0)
@@ -386,17 +387,41 @@ def attitude_decided(ft: FlightTime, autopilot: PDAutopilot, criteria: Criteria,
     return out
 
 
-def flight_time_reach(ft: FlightTime, autopilot: PDAutopilot, criteria: Criteria, filt: Filter, cases: DispersionSet,
-                      fraction: float, *, gain_db: float = 2.0, phase_deg: float = 20.0, base=None,
-                      exclude=(), near: int = 20) -> list[CriterionReach]:
-    """:func:`dispersed_reach` of the flown filter ``filt`` over ``cases`` (drawn as the study's dispersion
-    draws them) at one flight time, on a 5 x 5 scan of ``+-gain_db`` dB and ``+-phase_deg`` deg, every
-    criterion but ``exclude`` and the delay margin."""
-    drp = dispersed_rate_path(ft, autopilot, criteria, cases)
-    names = [k for k in ("aero_gain_margin", "rigid_gain_margin", "rigid_phase_margin") + drp.modes.names
-             if k not in set(exclude)]
-    return dispersed_reach(drp, filt, fraction, names=names, gains_db=np.linspace(-gain_db, gain_db, 5), near=near,
-                           phases_deg=np.linspace(-phase_deg, phase_deg, 5), base=base)
+class DispersedCheck:
+    """The dispersed cases of several flight times, checked against the rule after a design round:
+    ``check(filt, round) -> (info, rows, short)`` (the ``dispersed`` hook of
+    :func:`~workbench.launch_vehicle.flight_design.design_for_flight`).
+
+    ``times``: label -> ``(FlightTime, autopilot, Criteria, DispersionSet)``; the rate-path split of
+    every case is built once.  ``info``: label -> ``(reach, attitude-decided modes)`` of ``filt``
+    (:func:`dispersed_reach` on a 5 x 5 scan of ``+-gain_db``, ``+-phase_deg``; the modes the attitude
+    path decides, :func:`attitude_decided`, are not scanned); ``rows``: :func:`robust_rows` of the
+    criteria in ``row_criteria`` that can meet the rule alone (within ``base``); ``short``: how many
+    scanned criteria miss the rule with ``filt``."""
+
+    def __init__(self, times: dict, fraction: float, *, gain_db: float = 2.0, phase_deg: float = 20.0, base=None,
+                 damping_lo: float = 0.5, row_criteria=(), row_type=None, near: int = 20):
+        self.fraction, self.base, self.near = fraction, base, near
+        self.gains = np.linspace(-gain_db, gain_db, 5)
+        self.phases = np.linspace(-phase_deg, phase_deg, 5)
+        self.row_criteria, self.row_type = tuple(row_criteria), row_type
+        self.paths = {}
+        self.skip = {}
+        for label, (ft, ap, crit, cases) in times.items():
+            self.paths[label] = dispersed_rate_path(ft, ap, crit, cases)
+            self.skip[label] = attitude_decided(ft, ap, crit, damping_lo)
+
+    def __call__(self, filt: Filter, round_index: int = 0) -> tuple[dict, list, int]:
+        info = {}
+        for label, drp in self.paths.items():
+            names = [k for k in ("aero_gain_margin", "rigid_gain_margin", "rigid_phase_margin") + drp.modes.names
+                     if k not in set(self.skip[label])]
+            info[label] = (dispersed_reach(drp, filt, self.fraction, names=names, gains_db=self.gains,
+                                           phases_deg=self.phases, near=self.near, base=self.base), self.skip[label])
+        chosen = [r for reach, _ in info.values() for r in reach
+                  if r.criterion in self.row_criteria and r.reachable_in_base]
+        rows = robust_rows(chosen, filt, self.row_type, round_index) if chosen and self.row_type else []
+        return info, rows, sum(len(reach) for reach, _ in info.values())
 
 
 def time_conflicts(reach: dict, tolerance: float = 0.05) -> list[tuple]:

@@ -11,7 +11,9 @@ flown filter at every analysed time, on Dask: :func:`workbench.launch_vehicle.ca
 default 0, none; needs a trajectory vehicle), ``reach_gain_db`` / ``reach_phase_deg`` (half-ranges of the
 constant changes of the flown filter's response scanned over the dispersed cases of every criterion
 that misses the acceptance rule, five steps each: what one rate filter can reach,
-:mod:`workbench.launch_vehicle.flight_dispersed`; default 2 dB, 20 deg; 0 turns the scan off).
+:mod:`workbench.launch_vehicle.flight_dispersed`; default 2 dB, 20 deg; 0 turns the scan off),
+``dispersed_rows`` (criteria whose least change meeting the rule, where it can alone, becomes rows of
+the design after every round: a dispersed requirement; default none).
 See :mod:`workbench.launch_vehicle.flight_design`.
 """
 
@@ -38,6 +40,7 @@ class FlightSettings:
     campaign_cases: int = 0
     reach_gain_db: float = 2.0
     reach_phase_deg: float = 20.0
+    dispersed_rows: tuple[str, ...] = ()
 
 
 def parse_flight(t, n_base_phase: int, max_order: int, max_starts: int, trajectory: bool = True) -> FlightSettings:
@@ -64,6 +67,13 @@ def parse_flight(t, n_base_phase: int, max_order: int, max_starts: int, trajecto
                       "(docs/formats/vehicle-trajectory.md)")
     reach_g = t.number("reach_gain_db", 2.0, lo=0.0, hi=12.0)
     reach_p = t.number("reach_phase_deg", 20.0, lo=0.0, hi=90.0)
+    known = ("aero_gain_margin", "rigid_gain_margin", "rigid_phase_margin")
+    d_rows = t.strings("dispersed_rows", ())
+    for name in d_rows:
+        if name not in known and not name.startswith(("slosh_", "bending_")):
+            raise t.error("dispersed_rows", f"{name!r} is not a criterion ({', '.join(known)}, or a mode name)")
+    if d_rows and not (reach_g > 0 and reach_p > 0):
+        raise t.error("dispersed_rows", "needs the reach scan (reach_gain_db and reach_phase_deg > 0)")
     t.finish()
     return FlightSettings(times, orders, starts, rounds, gain, need_db, need_deg, drop, frac, campaign, reach_g,
-                          reach_p)
+                          reach_p, tuple(d_rows))

@@ -31,50 +31,55 @@ __all__ = ["run_flight", "flown_design", "verification_rows", "acceptance", "acc
 
 def run_flight(study, s, vehicle, table1, progress) -> FlightDesign:
     """Design the whole-flight filter of study ``study`` (settings ``s``, ``s.flight``) for
-    ``vehicle`` on top of ``table1`` and verify it at every analysed time."""
+    ``vehicle`` on top of ``table1`` and verify it at every analysed time; with the reach scan on
+    (``reach_gain_db``, ``reach_phase_deg`` > 0, the flown filter dispersed), check it over the
+    study's dispersed cases after every round (:func:`dispersed_check`), cutting rows for the
+    criteria of ``dispersed_rows``."""
     f = s.flight
     times = analysis_times(vehicle, f.times)
-    with progress.bar(f"launch vehicle: whole-flight filter ({len(times)} flight times)", f.max_rounds) as bar:
+    check = (dispersed_check(study, s, vehicle, table1)
+             if f.reach_gain_db > 0 and f.reach_phase_deg > 0 and s.margins_filter == "flight"
+             and s.dispersion_cases and s.dispersion_flight_times else None)
+    with progress.bar(f"launch vehicle: whole-flight filter ({len(times)} flight times"
+                      + (f", {s.dispersion_cases} dispersed cases at {len(s.dispersion_flight_times)}" if check else "")
+                      + ")", f.max_rounds) as bar:
         def say(msg):
             bar.advance()
         fd = design_for_flight(vehicle, times, base=table1, drop_base_phase=f.drop_phase_rows, orders=f.orders,
                                starts=f.starts, seed=study.seed, max_rounds=f.max_rounds, need_db=f.need_db,
                                need_deg=f.need_deg, rate_gain_db=f.rate_gain_db,
-                               name=f"Whole-flight filter ({study.name})", progress=say)
-    if f.reach_gain_db > 0 and f.reach_phase_deg > 0 and s.margins_filter == "flight" and s.dispersion_cases:
-        fd.dispersed = dispersed_reach_of(study, s, vehicle, fd, table1, progress)
+                               name=f"Whole-flight filter ({study.name})", progress=say,
+                               dispersed=check if check is not None and f.dispersed_rows else None)
+    if check is not None and not fd.dispersed:     # checked once, on the flown filter (or no round's rows passed)
+        fd.dispersed = check(fd.filter)[0]
     return fd
 
 
-def dispersed_reach_of(study, s, vehicle, fd: FlightDesign, table1, progress) -> dict:
-    """What one rate filter can reach over the study's dispersed cases at every dispersed flight time
-    (:func:`~workbench.launch_vehicle.flight_dispersed.flight_time_reach`: the same cases as the study's
-    dispersion, seed ``study.seed``): time label -> ``(reach, attitude-decided modes)``."""
+def dispersed_check(study, s, vehicle, table1):
+    """The study's dispersed cases at its dispersed flight times (the same cases as its dispersion,
+    seed ``study.seed``) as a :class:`~workbench.launch_vehicle.flight_dispersed.DispersedCheck`, Table 1
+    (less the dropped phase rows) the base rows."""
     import types
 
     from workbench.launch_vehicle.autopilot import PDAutopilot
     from workbench.launch_vehicle.dispersions import DispersionSpec, sample_dispersions
-    from workbench.launch_vehicle.flight_dispersed import attitude_decided, flight_time_reach
+    from workbench.launch_vehicle.flight_design import Row
+    from workbench.launch_vehicle.flight_dispersed import DispersedCheck
     from workbench.launch_vehicle.margins import Criteria
 
     f = s.flight
     spec = DispersionSpec(**s.dispersion)
-    damping_lo = min(spec.bending_damping_scale[0], spec.slosh_damping_scale[0])
     drop = set(f.drop_phase_rows)
     base = types.SimpleNamespace(gain=list(table1.gain), phase=[p for k, p in enumerate(table1.phase) if k not in drop])
-    out = {}
-    with progress.bar(f"launch vehicle: what one filter can reach over the dispersions ({s.dispersion_cases} cases)",
-                      len(s.dispersion_flight_times)) as bar:
-        for t in s.dispersion_flight_times:
-            ft = vehicle.times[t]
-            crit = Criteria.from_mapping({**(ft.criteria or {}), **(s.criteria or {})}, study.path, "criteria")
-            ap = dataclasses.replace(PDAutopilot.from_flight_time(ft), rate_filter=None)
-            cases = sample_dispersions(ft, spec, s.dispersion_cases, study.seed, ap)
-            skip = attitude_decided(ft, ap, crit, damping_lo)
-            out[t] = (flight_time_reach(ft, ap, crit, fd.filter, cases, f.acceptance_fraction, gain_db=f.reach_gain_db,
-                                        phase_deg=f.reach_phase_deg, base=base, exclude=skip), skip)
-            bar.advance()
-    return out
+    times = {}
+    for t in s.dispersion_flight_times:
+        ft = vehicle.times[t]
+        crit = Criteria.from_mapping({**(ft.criteria or {}), **(s.criteria or {})}, study.path, "criteria")
+        ap = dataclasses.replace(PDAutopilot.from_flight_time(ft), rate_filter=None)
+        times[t] = (ft, ap, crit, sample_dispersions(ft, spec, s.dispersion_cases, study.seed, ap))
+    return DispersedCheck(times, f.acceptance_fraction, gain_db=f.reach_gain_db, phase_deg=f.reach_phase_deg,
+                          base=base, damping_lo=min(spec.bending_damping_scale[0], spec.slosh_damping_scale[0]),
+                          row_criteria=f.dispersed_rows, row_type=Row)
 
 
 def flight_campaign(study, s, fd: FlightDesign, spec, progress) -> tuple[list[SummaryRow], Section] | None:
