@@ -140,14 +140,20 @@ def test_shipped_study_reach_is_of_the_study_dispersion(launch_vehicle_study_run
             assert r.fraction_best >= r.fraction_now
     names = {r.name for r in outcome.report.summary}
     assert any(n.startswith("dispersed reach, max_q: ") for n in names)
-    # what the README and docs/launch_vehicle_flight.md say of this run in words: every scanned criterion can
-    # be met alone within Table 1's rows, no two flight times conflict, the LOX slosh criterion at max-q is
-    # the tightest, and bending 2 is the attitude path's
+    # what the README and docs/launch_vehicle_flight.md say of this run in words: the design cut dispersed rows
+    # for the rigid gain margin, which meets the rule at every named time; every criterion still short can be
+    # met alone within Table 1's rows; bending 1 at liftoff and LOX slosh at max-q conflict (a schedule's case);
+    # the LOX slosh criterion at max-q is the tightest, and bending 2 is the attitude path's
     from workbench.launch_vehicle.flight_dispersed import time_conflicts
-    from workbench.studies.launch_vehicle_flight import _best
+    from workbench.studies.launch_vehicle_flight import _best, dispersed_row_criteria
+    assert dispersed_row_criteria(fd) == ["rigid_gain_margin"]
+    for t, d in res["dispersions"].items():
+        assert {a["criterion"]: a for a in acceptance(d, 0.99)}["rigid_gain_margin"]["passed"], t
     items = [r for reach, _ in fd.dispersed.values() for r in reach]
     assert items and all(r.reachable_in_base for r in items)
-    assert time_conflicts({t: v[0] for t, v in fd.dispersed.items()}) == []
+    pairs = time_conflicts({t: v[0] for t, v in fd.dispersed.items()})
+    assert {frozenset({(a.time_label, a.criterion), (b.time_label, b.criterion)}) for a, b in pairs} == \
+        {frozenset({("liftoff", "bending_1"), ("max_q", "slosh_LOX")})}
     tight = min(items, key=_best)
     assert (tight.time_label, tight.criterion) == ("max_q", "slosh_LOX")
     assert "bending_2" in fd.dispersed["max_q"][1]

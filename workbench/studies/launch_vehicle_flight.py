@@ -232,7 +232,7 @@ def reach_text(fd: FlightDesign) -> str:
                  + ". So these are not shown unreachable by the data: they are missed because one filter must give all "
                    "of these changes at once, at frequencies "
                  f"{min(r.frequency_hz[1] for r in alone):.3g}-{max(r.frequency_hz[1] for r in alone):.3g} Hz, "
-                   "which the filter designed to the nominal rows does not. ")
+                 f"which the flown filter, designed to {_designed_to(fd)}, does not. ")
     if short:
         parts = []
         for r in short:
@@ -255,6 +255,22 @@ def reach_text(fd: FlightDesign) -> str:
     else:
         text += "No two flight times need conflicting changes at one frequency: a filter schedule is not the lever."
     return text
+
+
+def dispersed_row_criteria(fd: FlightDesign) -> list[str]:
+    """The criteria the design loop cut dispersed rows for (from the rows' rationale)."""
+    out = []
+    for r in fd.rows:
+        if r.source == "dispersed":
+            name = r.rationale.split(": ", 1)[1].split()[1]
+            if name not in out:
+                out.append(name)
+    return out
+
+
+def _designed_to(fd: FlightDesign) -> str:
+    names = dispersed_row_criteria(fd)
+    return ("the nominal rows and dispersed rows for " + ", ".join(names)) if names else "the nominal rows"
 
 
 def _best_short(r) -> float:
@@ -329,10 +345,14 @@ def flight_section(fd: FlightDesign, acc: dict, fraction: float, requirements_ta
                   "Where a margin fails, the rate-path model L = A + R H (the filter multiplies only the rate path) "
                   "gives the smallest constant change of the filter response near that margin's frequency that "
                   "meets it, and that becomes a row; the filter is redesigned until every margin passes. "
-                  f"Result: {sum(t.passed for t in ver.times)} of {len(ver.times)} flight times pass, order "
+                  + (f"After every round the dispersed cases are checked too (the scan below), and for "
+                     f"{', '.join(dispersed_row_criteria(fd))} the least change of the response that meets the rule "
+                     "becomes rows (source dispersed, table below): a requirement from the dispersed vehicles, not "
+                     "only the nominal one. " if dispersed_row_criteria(fd) else "")
+                  + (f"Result: {sum(t.passed for t in ver.times)} of {len(ver.times)} flight times pass, order "
                   f"{fd.design.order} flown as {fd.form.replace('_', ' ')}, passband gain {fd.rate_gain_db:+.2f} dB, "
                   f"{len(fd.rounds)} rounds, "
-                  f"{fd.seconds:.1f} s."),
+                  f"{fd.seconds:.1f} s.")),
         Paragraph(_gain_text(fd)),
         requirements_table(fd.requirements, "flight-requirements",
                            "Requirement rows of the whole-flight filter (on the flown filter): Table 1's rows, the "
