@@ -191,7 +191,7 @@ def acceptance_rows(acc: dict, prefix: str = "dispersed") -> list[SummaryRow]:
     return rows
 
 
-def _acceptance_text(acc: dict, fraction: float) -> str:
+def _acceptance_text(acc: dict, fraction: float, designed_to: str = "the nominal rows", nominal: bool = True) -> str:
     bad = [(t, a) for t, items in acc.items() for a in items if not a["passed"]]
     rule = (f"Acceptance rule: at every dispersed flight time at least {100 * fraction:g} % of the cases meet each "
             "criterion and no case has an unstable closed loop.")
@@ -201,8 +201,9 @@ def _acceptance_text(acc: dict, fraction: float) -> str:
              f"({a['failed']} fail; worst case {a['worst_case']}"
              + (f", {a['worst_slack']:+.2f} from the criterion" if a["worst_slack"] is not None else "") + ")"
              for t, a in bad]
-    return (rule + " It is NOT met: " + "; ".join(parts) + ". The nominal margins pass at every analysed "
-            "flight time; the filter is designed to the nominal rows.")
+    return (rule + " It is NOT met: " + "; ".join(parts) + ". The nominal margins "
+            + ("pass" if nominal else "do NOT all pass") + f" at every analysed flight time; the filter is designed "
+            f"to {designed_to}.")
 
 
 def reach_text(fd: FlightDesign) -> str:
@@ -372,7 +373,8 @@ def flight_section(fd: FlightDesign, acc: dict, fraction: float, requirements_ta
     if acc:
         rows = [(t, a["criterion"], 100 * a["fraction"], a["failed"], a["worst_case"], a["worst_slack"],
                  "PASS" if a["passed"] else "FAIL") for t, items in acc.items() for a in items]
-        body += [Paragraph(_acceptance_text(acc, fraction)), *([Paragraph(extra)] if extra else []),
+        body += [Paragraph(_acceptance_text(acc, fraction, _designed_to(fd), ver.passed)),
+                 *([Paragraph(extra)] if extra else []),
                  Table(("flight time", "criterion", "cases meeting, %", "cases failing", "worst case", "worst slack",
                         "rule"), rows, "Dispersed cases meeting each criterion with the whole-flight filter.",
                        "flight-acceptance", (None, None, ".1f", None, None, "+.2f", None))]
