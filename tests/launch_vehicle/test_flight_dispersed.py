@@ -190,3 +190,27 @@ def test_dispersed_check_scans_and_rows_only_the_chosen_criteria(setup):
     assert all(r.rationale.split(": ")[1].startswith("max_q rigid_phase_margin") for r in rows)
     pm = [r for r in reach if r.criterion == "rigid_phase_margin" and r.reachable]
     assert bool(rows) == bool(pm and (pm[0].rule_gain_db or pm[0].rule_phase_deg))
+
+
+@pytest.mark.parametrize(("line", "match"), [
+    ('dispersed_rows = ["rigid_gain_margn"]', "not a criterion"),
+    ("reach_gain_db = 0.0", "needs the reach scan"),
+    ("reach_phase_deg = -1.0", "reach_phase_deg"),
+])
+def test_flight_settings_check_the_dispersed_keys(tmp_path, line, match):
+    from workbench.core.errors import InputFileError
+    from workbench.studies.common import read_study
+    src = (ROOT / "models" / "studies" / "launch_vehicle_seed000.toml").read_text()
+    p = tmp_path / "s.toml"
+    p.write_text(src.replace('../vehicles/', str(ROOT / "models" / "vehicles") + "/")
+                 .replace('../filters/', str(ROOT / "models" / "filters") + "/")
+                 .replace('dispersed_rows = ["rigid_gain_margin"]', line if line.startswith("dispersed")
+                          else 'dispersed_rows = ["rigid_gain_margin"]\n' + line, 1))
+    with pytest.raises(InputFileError, match=match):
+        read_study(p)
+
+
+def test_shipped_study_names_its_dispersed_rows():
+    from workbench.studies.common import read_study
+    f = read_study(ROOT / "models" / "studies" / "launch_vehicle_seed000.toml").settings.flight
+    assert f.dispersed_rows == ("rigid_gain_margin",) and f.reach_gain_db > 0 and f.reach_phase_deg > 0
