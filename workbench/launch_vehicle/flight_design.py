@@ -32,6 +32,10 @@ closes that loop over every analysed flight time (issue 19):
    it becomes a row at that frequency (and, for a gain rise below the passband, a rise of
    ``rate_gain_db``).  Redesign, verify, repeat until every margin passes or ``max_rounds``.
 
+With a ``dispersed`` check (:class:`~workbench.launch_vehicle.flight_dispersed.DispersedCheck`) every
+round whose design meets its rows is also checked over dispersed vehicles, and the rows it returns
+(the least change meeting the acceptance rule for chosen criteria) are cut with the nominal ones.
+
 The result records every round: the rows added, the failing margins, the verdicts.
 """
 
