@@ -4,8 +4,10 @@ its verification on the vehicle at every time, and the dispersion acceptance rul
 
 :func:`run_flight` designs and verifies; :func:`flown_design` gives the flown filter as a
 :class:`~workbench.bending_filter.design.FilterDesignResult` for the study's design sections;
-:func:`verification_rows` and :func:`acceptance_rows` are summary rows; :func:`flight_section`
-the report section (rows, rounds, per-time margins, dispersion acceptance and its paragraph).
+:func:`verification_rows`, :func:`reach_rows` and :func:`acceptance_rows` are summary rows;
+:func:`dispersed_check` the check over the study's dispersed cases (what one filter can reach,
+:mod:`workbench.launch_vehicle.flight_dispersed`); :func:`flight_section` the report section (rows,
+rounds, per-time margins, dispersion acceptance, what one filter can reach, and their paragraphs).
 """
 
 from __future__ import annotations
@@ -25,8 +27,9 @@ from workbench.launch_vehicle.rate_path import rate_path_loop
 from workbench.report import Paragraph, Section, SummaryRow, Table
 from workbench.studies.campaign_section import AcceptanceRule, campaign_section
 
-__all__ = ["run_flight", "flown_design", "verification_rows", "acceptance", "acceptance_rows", "attitude_path_text",
-           "flight_section", "flight_campaign"]
+__all__ = ["run_flight", "dispersed_check", "flown_design", "verification_rows", "reach_rows", "acceptance",
+           "acceptance_rows", "attitude_path_text", "reach_text", "dispersed_row_criteria", "flight_section",
+           "flight_campaign"]
 
 
 def run_flight(study, s, vehicle, table1, progress) -> FlightDesign:
