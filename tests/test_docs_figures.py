@@ -35,6 +35,11 @@ value rounded to the decimals printed.  Sources:
     ``budget`` its lag budget (Bode limit + max(15 %, 0.5 deg)); with ``eroded PCT``, of
     the envelope eroded by +-PCT % in frequency.  Cheap (a few seconds): a fast test.
 
+``lv2: ROW`` and ``lv2-peak: VEHICLE | TIME | MODE | loop|attitude|attitude-unfiltered``
+    the second vehicle's study (``models/studies/launch_vehicle_medium_two_stage.toml``): a
+    summary row of its run (slow), and a mode's peak without a rate filter (cheap); both checked
+    in ``tests/studies/test_medium_two_stage_study.py`` (``docs/launch_vehicle_second.md``).
+
 ``disk: lv max_q alpha|frequency|gain|phase``
     the balanced disk margin of the seed-000 booster at max-q with the file's autopilot: alpha,
     where (Hz), the disk-based gain increase (dB) and phase margin (deg) (``docs/disk_margins.md``).
@@ -60,13 +65,13 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-MARKER = re.compile(r"(-?\d+(?:\.\d+)?)\s*(?:dB|deg|s|Hz|%)?\s*<!--\s*([a-z-]+):\s*(.*?)\s*-->")
-ANY_MARKER = re.compile(r"<!--\s*(lv|lv-margin|lv-plant|notch|sct-unfiltered|sct-cross|disk)\s*:")
-SOURCES = ("lv", "lv-margin", "lv-plant", "notch", "sct-unfiltered", "sct-cross", "disk")
+MARKER = re.compile(r"(-?\d+(?:\.\d+)?)\s*(?:dB|deg|s|Hz|%)?\s*<!--\s*([a-z][a-z0-9-]*):\s*(.*?)\s*-->")
+ANY_MARKER = re.compile(r"<!--\s*(lv|lv-margin|lv-plant|lv2|lv2-peak|notch|sct-unfiltered|sct-cross|disk)\s*:")
+SOURCES = ("lv", "lv-margin", "lv-plant", "lv2", "lv2-peak", "notch", "sct-unfiltered", "sct-cross", "disk")
 # documents that quote run figures, and at least how many each must carry (so a lost
 # marker, or a document that stopped being scanned, fails instead of passing vacuously)
 EXPECTED = {"README.md": 3, "docs/studies.md": 4, "docs/notch.md": 30, "docs/sct.md": 3, "docs/launch_vehicle.md": 2,
-            "docs/disk_margins.md": 12}
+            "docs/disk_margins.md": 12, "docs/launch_vehicle_second.md": 8}
 
 
 def _documents() -> list[Path]:
