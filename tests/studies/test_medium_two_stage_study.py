@@ -8,10 +8,12 @@ derived, not tuned; the vehicle differs from the seed booster (frequencies, slos
 loop figures ``docs/launch_vehicle_second.md`` quotes (``lv2-peak:`` markers: a mode's peak in the
 loop without a rate filter, or with the attitude path alone).
 
-Slow test (``-m slow``): the study end to end through the CLI; every analysed flight time (at
-least 20, the named ones included) passes every nominal margin with a stable closed loop with one
-filter, the filter meets its rows after float32 rounding, every failing row is a dispersed one and
-no dispersed case is unstable; and the ``lv2:`` figures of the document are that run's rows.
+Slow tests (``-m slow``): the shipped vehicle file and base set are what
+``models/vehicles/medium_two_stage_derivation.py`` derives; the study end to end through the
+CLI: every analysed flight time (at least 20, the named ones included) passes every nominal
+margin with a stable closed loop with one filter, the filter meets its rows after float32
+rounding, every failing row is a dispersed one and no dispersed case is unstable; and the
+``lv2:`` figures of the document are that run's rows.
 """
 
 from __future__ import annotations
@@ -114,6 +116,21 @@ def test_without_its_attitude_filter_no_rate_filter_could_gain_stabilize_bending
     the attitude low-pass, below it with."""
     assert _peak_db("medium", "liftoff", "bending_2", "attitude-unfiltered") > -6.0
     assert _peak_db("medium", "liftoff", "bending_2", "attitude") < -6.0
+
+
+@pytest.mark.slow
+def test_the_shipped_files_are_the_derivation():
+    """``models/vehicles/medium_two_stage_derivation.py --check``: the vehicle file and the base
+    requirement set are what the stated models give (a few seconds of beam and ascent)."""
+    import importlib.util
+
+    path = model_path("vehicles/medium_two_stage_derivation.py")
+    spec = importlib.util.spec_from_file_location("medium_two_stage_derivation", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert VEHICLE.read_text(encoding="utf-8") == mod.vehicle_toml()
+    assert model_path("filters/medium_two_stage_requirements.toml").read_text(encoding="utf-8") == \
+        mod.requirements_toml(VEHICLE)
 
 
 # ------------------------------------------------------------------ slow: the study run
