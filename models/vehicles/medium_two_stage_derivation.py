@@ -303,7 +303,7 @@ HEADER = """\
 # Medium two-stage kerosene/LOX launcher, first-stage flight (liftoff to first-stage cutoff) -- ESTIMATES
 # ---------------------------------------------------------------------------
 # A second vehicle for the launch-vehicle study (issue 19), NOT a real vehicle: a 70 m x 3.7 m
-# two-stage launcher of the Atlas V / Falcon 9 size class, 525 t at liftoff.  Nothing here is
+# two-stage launcher of the Atlas V / Falcon 9 size class, 536 t at ignition.  Nothing here is
 # tuned to the seed-000 booster or to the study: the stated estimates [EST] below go through
 # stated models, and every series in [trajectory] is their output [DER], rounded to 4 digits.
 # Format: docs/formats/vehicle-trajectory.md; keys docs/launch_vehicle.md; signs
@@ -339,7 +339,7 @@ HEADER = """\
 #    m_1 = m_liquid 0.4547 (R/h) tanh(1.841 h/R), pendulum length R / (1.841 tanh(1.841 h/R)),
 #    so w = sqrt(a/L) is the SP-106 frequency; hinge at the free surface [EST]; 1 % damping
 #    [EST: ring baffles].  Stage-2 tanks are full to the dome (no free surface) [EST].
-#    Frequencies 0.6-1.0 Hz: on top of the first bending mode, unlike the seed booster (0.45-0.55).
+#    Frequencies 0.59-1.06 Hz: on top of the first bending mode (the seed booster: 0.42-0.56).
 # 5. Bending [DER]: free-free Euler-Bernoulli beam, 140 cubic (Hermite) elements of 0.5 m,
 #    consistent mass; mass per length from item 1 less the slosh masses and the stage-1 engines
 #    (as CR-826 Appendix A's modes); EI = E pi R^3 t with E 73 GPa (aluminium-lithium) and a
@@ -347,17 +347,16 @@ HEADER = """\
 #    fairing 3 mm at E 60 GPa (composite) [EST: orthogrid barrels; hoop stress of 3.5 bar tanks
 #    needs 2.6 mm of skin].  The first four modes (0.95-2.2, 2.7-5.0, 4.9-11.2, 7.5-17.9 Hz along
 #    the flight), modal slopes at the gimbal and the sensors from the element rotations, modal
-#    mass for deflection 1 at the gimbal; damping 0.5 % [SEED].  The same beam rule from the
-#    CR-826 Atlas (3.0 Hz at 72 s, 30 m x 3.05 m, 84 t) gives 0.8 Hz here: the same class.
+#    mass for deflection 1 at the gimbal; damping 0.5 % [SEED].
 # 6. Sensors [EST]: an IMU (attitude and rate) in the stage-2 avionics bay (s = 57 m) and a
 #    rate gyro on the stage-1 barrel at s = 32 m, where mode 1's slope is zero at max-q (its
-#    mid-body antinode; Greensite CR-826 3.3.1: a gyro there does not see mode 1), blended
+#    mid-body antinode: a gyro at zero slope does not see the mode), blended
 #    0.2 IMU / 0.8 mid-body (cf. the seed booster's 0.1 forward / 0.8 intertank / 0.1 aft).
 # 7. Autopilot gains [DER]: seed 000 Eq. 7 PD on the rigid body theta'' = mu_a theta + mu_c delta
 #    (mu_c = T_c l_c / I, mu_a = L_alpha l_alpha / I) placed at w_n = 0.6 rad/s, zeta = 0.7
-#    [EST, the seed booster's rigid loop spans 0.52-0.65 rad/s, 0.62-0.78]: Kp = (w_n^2 + mu_a)
-#    / mu_c, Kd = 2 zeta w_n / mu_c, with Kp at least 2.5 mu_a / mu_c (8 dB aero gain margin
-#    before any filter lag: the 6 dB criterion and 2 dB for the filter).
+#    [EST; the seed booster's rigid loop at its three named times: 0.52-0.65 rad/s, 0.62-0.78]:
+#    Kp = (w_n^2 + mu_a) / mu_c, Kd = 2 zeta w_n / mu_c, with Kp at least 2.5 mu_a / mu_c (8 dB
+#    aero gain margin before any filter lag: the 6 dB criterion and 2 dB for the filter).
 # 8. Attitude-path filter [EST]: a 2nd-order Butterworth low-pass at 2.0 Hz (Tustin, prewarped,
 #    50 Hz; -0.4 dB and -48 deg at 1.1 Hz, -6.9 dB at 2.8 Hz, -4.8 deg at the 0.12 Hz crossover).
 #    Without it the forward IMU feeds bending_2 (2.7-3.4 Hz, slope -0.1 to -0.3 rad/m there)
