@@ -124,3 +124,21 @@ def test_shipped_table1_file_matches_the_seed():
         ((0.1, 0.6), -1.0, 1.0), ((0.6, 2.0), None, 1.0), ((1.9, 15.0), None, -26.0), ((1.9, 2.28), None, -32.0)]
     assert [g.weight > 0 for g in r.gain] == [False, False, True, True]
     assert parse_requirements({"gain": [{"band_hz": [1.0, 2.0], "max_db": 0.0}]}).gain[0].weight == 0.0
+
+
+def test_continuous_phase_stops_refining_a_noise_like_response():
+    """A response whose phase jumps at every refinement (numerical noise, as a 12th-order direct
+    form near DC gives) stops at the grid cap instead of doubling the grid each pass (it took a
+    design round to tens of millions of points and out of memory)."""
+    from workbench.core import requirements as rq
+
+    calls = []
+
+    def noisy(f):
+        f = np.asarray(f, float)
+        calls.append(f.size)
+        return np.exp(1j * 1e9 * f)         # 5 deg steps would need ~1e10 points up to 1 Hz
+
+    out = continuous_phase_deg(noisy, [0.5, 1.0])
+    assert out.shape == (2,) and np.all(np.isfinite(out))
+    assert sum(calls) <= 2 * rq._MAX_PHASE_GRID

@@ -62,6 +62,7 @@ _META_KEYS = {"name", "domain", "sample_time_s", "order"}
 _PHASE_KEYS = {"frequency_hz", "min_deg", "max_deg", "weight", "rationale"}
 _GAIN_KEYS = {"band_hz", "min_db", "max_db", "weight", "rationale"}
 _TOL_DB = 0.01
+_MAX_PHASE_GRID = 200_000     # points of continuous_phase_deg's refined grid at most
 
 
 @dataclass(frozen=True)
@@ -391,7 +392,10 @@ def continuous_phase_deg(function: Callable[[np.ndarray], np.ndarray], frequency
     requested frequency) on a grid refined until the phase changes by at most
     ``max_step_deg`` between neighbours, so a lightly damped pole pair between
     requested points cannot flip the count by 360 deg.  The start value is the
-    principal value there (0 for a filter with positive DC gain).
+    principal value there (0 for a filter with positive DC gain).  The refinement stops at
+    ``_MAX_PHASE_GRID`` points: a response that is numerical noise (a high-order direct form near
+    DC, whose phase jumps at every refinement) would otherwise double the grid each pass, to
+    tens of millions of points; there the phase is as meaningless as the response.
     """
     f_req = np.atleast_1d(np.asarray(frequency_hz, float))
     f0 = f_start_hz or f_req.min() * 1e-4
@@ -400,7 +404,7 @@ def continuous_phase_deg(function: Callable[[np.ndarray], np.ndarray], frequency
     for _ in range(40):
         step = np.angle(h[1:] / h[:-1])
         bad = np.flatnonzero(np.abs(np.degrees(step)) > max_step_deg)
-        if bad.size == 0:
+        if bad.size == 0 or grid.size + bad.size > _MAX_PHASE_GRID:
             break
         mid = np.sqrt(grid[bad] * grid[bad + 1])
         new_h = function(mid)
