@@ -13,8 +13,13 @@
    quiet 2-core machine (docs/notch.md), too long to rerun here: its wall time, chosen
    N and lags are the recorded figures below, and the ratio is against them.
 3. ``--finite-difference``: also the N = 4 design with finite-difference SLSQP.
+4. ``--trace q --trace-to 15``: where the time goes. One path's nested designs N = 1..15 (the beam
+   of the study, one process, no other work), and per N the CPU seconds of the screening, the
+   finals and the basin hopping, the starts, the best lag and which stage gave it
+   (``design_pool(trace=...)``).  CPU seconds hardly depend on the machine's load.
 
     python benchmarks/bench_notch.py [--repeat 1] [--sections 4] [--study] [--workers 2]
+    python benchmarks/bench_notch.py --trace q --trace-to 15
 """
 
 from __future__ import annotations
@@ -64,6 +69,8 @@ def main(argv=None) -> None:
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--study", action="store_true", help="also run the whole auto study")
     ap.add_argument("--finite-difference", action="store_true")
+    ap.add_argument("--trace", metavar="PATH", help="only the per-stage trace of PATH's nested designs")
+    ap.add_argument("--trace-to", type=int, default=15, metavar="N", help="last N of --trace (default 15)")
     args = ap.parse_args(argv)
     data = read_sct(ROOT / "data" / "generic_fighter_sct.h5")
     t0 = time.perf_counter()
@@ -71,6 +78,12 @@ def main(argv=None) -> None:
     print(f"envelopes (weights 1,1,1,1,1): {time.perf_counter() - t0:.2f} s")
     envs = path_envelopes(env, 1.0)
     spec = NotchSpec()
+    if args.trace:
+        by_name = {e.name: e for e in envs}
+        if args.trace not in by_name:
+            ap.error(f"--trace: no path {args.trace!r} (paths: {', '.join(by_name)})")
+        _trace(by_name[args.trace], spec, args.trace_to)
+        return
     n = args.sections
     results = {}
 
@@ -101,6 +114,29 @@ def main(argv=None) -> None:
         print(line if all(results[c].paths[name].feasible for c in cols) else line + "  (! not met)")
     if args.study:
         _study(data, envs, spec, args.workers)
+
+
+def _trace(env, spec, last: int) -> None:
+    """Per-N CPU seconds by stage of one path's nested designs (the study's beam of 2)."""
+    from workbench.notch.design import design_pool
+    print(f"path {env.name}, nested N = 1..{last} (beam 2, one process; CPU s; {load()})")
+    print(f"{'N':>3}{'starts':>7}{'screen':>8}{'finals':>8}{'hops':>8}{'total':>8}{'lag deg':>9}  winner; "
+          f"the finals' and hops' lags (deg; ! not feasible)")
+    beam: list = []
+    sums = np.zeros(3)
+    for n in range(1, last + 1):
+        trace: list = []
+        pool = design_pool(env, n, spec, warm=beam, trace=trace)
+        beam = [d for d in pool if d.feasible][:2] or pool[:1]
+        t = trace[0]
+        parts = np.array([t["screen_cpu_s"], t["finals_cpu_s"], t["hops_cpu_s"]])
+        sums += parts
+        cands = " ".join(f"{k[1]:.3f}" + ("" if k[0] == 0 else "!") for _, k in t["candidates"])
+        print(f"{n:>3}{t['starts']:>7}" + "".join(f"{x:>8.1f}" for x in parts) + f"{parts.sum():>8.1f}"
+              f"{pool[0].phase_lag_deg:>9.3f}  {t['winner']}; {cands}")
+    pct = 100 * sums / max(sums.sum(), 1e-9)
+    print(f"all: screening {sums[0]:.0f} s ({pct[0]:.0f} %), finals {sums[1]:.0f} s ({pct[1]:.0f} %), "
+          f"basin hopping {sums[2]:.0f} s ({pct[2]:.0f} %)")
 
 
 def _study(data, envs, spec, workers) -> None:

@@ -36,3 +36,22 @@ def test_a_run_continued_is_the_run_in_one_go():
     parts, it_parts = run.finish()
     assert np.array_equal(whole, parts) and it_whole == it_parts
     assert run.key() <= key_mid                                   # the ranking key never gets worse
+
+
+def test_the_trace_says_where_the_time_went_and_changes_nothing():
+    from workbench.notch.design import design_pool
+    env = _envelope("q", ((9.0, 0.15), (17.0, 0.1)))
+    spec = NotchSpec(n_starts=2, max_rounds=12)
+    one = design_pool(env, 1, spec)
+    trace: list = []
+    plain = design_pool(env, 2, spec, warm=one[:2])
+    traced = design_pool(env, 2, spec, warm=one[:2], trace=trace)
+    assert [d.phase_lag_deg for d in traced] == pytest.approx([d.phase_lag_deg for d in plain], abs=1e-9)
+    (t,) = trace
+    assert t["n_sections"] == 2 and t["starts"] > t["warm_starts"] > 0
+    assert all(t[k] >= 0.0 for k in ("screen_cpu_s", "finals_cpu_s", "hops_cpu_s"))
+    kinds = [k for k, _ in t["candidates"]]
+    assert kinds.count("hop") == spec.n_starts - 1 and set(kinds) <= {"warm final", "cold final", "hop"}
+    best = min(key for _, key in t["candidates"])
+    assert t["winner"] == "N - 1 design plus an inactive section" or \
+        (best == (0, pytest.approx(traced[0].phase_lag_deg)) and t["winner"] in kinds)

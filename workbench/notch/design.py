@@ -65,6 +65,7 @@ import concurrent.futures
 import math
 import multiprocessing
 import os
+import time
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -171,16 +172,22 @@ def design_path(envelope: PathEnvelope, n_sections: int, spec: NotchSpec | None 
 
 
 def design_pool(envelope: PathEnvelope, n_sections: int, spec: NotchSpec | None = None, *,
-                warm=None, analytic: bool = True, method: str = "compiled") -> list[PathDesign]:
+                warm=None, analytic: bool = True, method: str = "compiled", trace: list | None = None
+                ) -> list[PathDesign]:
     """:func:`design_path`'s finished results, best first, distinct in lag (the nested study keeps the
-    best few as the next ``N``'s warm starts: a beam, less dependent on one lucky or unlucky ``N``)."""
+    best few as the next ``N``'s warm starts: a beam, less dependent on one lucky or unlucky ``N``).
+
+    ``trace`` (a list; benchmark use): one dict is appended saying where the CPU time of this design
+    went (``screen_cpu_s``, ``finals_cpu_s``, ``hops_cpu_s``), the starts, and which stage gave the
+    best design (``winner``: ``"warm final"``, ``"cold final"`` or ``"hop"``) with each candidate's key.
+    """
     if _check_method(method):
         with single_thread_blas():
-            return _design_pool(envelope, n_sections, spec, warm, analytic, True)
-    return _design_pool(envelope, n_sections, spec, warm, analytic, False)
+            return _design_pool(envelope, n_sections, spec, warm, analytic, True, trace)
+    return _design_pool(envelope, n_sections, spec, warm, analytic, False, trace)
 
 
-def _design_pool(envelope, n_sections, spec, warm, analytic, compiled) -> list[PathDesign]:
+def _design_pool(envelope, n_sections, spec, warm, analytic, compiled, trace=None) -> list[PathDesign]:
     spec = spec or NotchSpec()
     if not (isinstance(n_sections, (int, np.integer)) and 1 <= n_sections <= MAX_SECTIONS):
         raise ValidationError(f"n_sections: must be an integer from 1 to {MAX_SECTIONS} "
@@ -230,13 +237,16 @@ def _design_pool(envelope, n_sections, spec, warm, analytic, compiled) -> list[P
             out.append((r.key(), theta))
         return out
 
+    clock = [time.process_time()]
     screened = screen(starts, _SCREEN_KEEP)
+    clock.append(time.process_time())
     order = sorted(range(len(starts)), key=lambda i: screened[i][0])
     # to convergence: the best two, and the best cold start (the envelope's own structure) for diversity
     cold = min(range(len(starts) - len(cold_starts), len(starts)), key=lambda i: screened[i][0])
     finals = order[:2] + ([cold] if cold not in order[:2] else [])
     done = [run(_theta(screened[i][1])) for i in finals]
     best_key, best = min(done, key=lambda kr: kr[0])
+    clock.append(time.process_time())
     for _ in range(max(spec.n_starts - 1, 0)):      # basin hopping: jitters screened, the best one finished
         hops = screen([_jitter(best.theta, rng) for _ in range(_HOP_JITTERS)], _HOP_JITTERS)
         cand = run(_theta(min(hops, key=lambda kr: kr[0])[1]))
@@ -249,8 +259,19 @@ def _design_pool(envelope, n_sections, spec, warm, analytic, compiled) -> list[P
             res.iterations, res.starts = iters, tried
             out.append(res)
     ref = min((w for w in warms if w.feasible), key=lambda w: w.phase_lag_deg, default=None)
-    if ref is not None and (not out[0].feasible or out[0].phase_lag_deg > ref.phase_lag_deg):
+    fallback = ref is not None and (not out[0].feasible or out[0].phase_lag_deg > ref.phase_lag_deg)
+    if fallback:
+        assert ref is not None
         out.insert(0, _with_inactive_section(envelope, ref, spec, iters, tried, compiled))
+    if trace is not None:
+        n_warm = len(starts) - len(cold_starts)
+        kinds = ["warm final" if i < n_warm else "cold final" for i in finals] + ["hop"] * (len(done) - len(finals))
+        trace.append({"n_sections": n, "starts": len(starts), "warm_starts": n_warm,
+                      "screen_cpu_s": clock[1] - clock[0], "finals_cpu_s": clock[2] - clock[1],
+                      "hops_cpu_s": time.process_time() - clock[2],
+                      "candidates": [(kind, k) for kind, (k, _) in zip(kinds, done, strict=True)],
+                      "winner": "N - 1 design plus an inactive section" if fallback else
+                      kinds[min(range(len(done)), key=lambda i: done[i][0])]})
     return out
 
 
