@@ -51,7 +51,8 @@ def test_the_trace_says_where_the_time_went_and_changes_nothing():
     assert t["n_sections"] == 2 and t["starts"] > t["warm_starts"] > 0
     assert all(t[k] >= 0.0 for k in ("screen_cpu_s", "finals_cpu_s", "hops_cpu_s"))
     kinds = [k for k, _ in t["candidates"]]
-    assert kinds.count("hop") == spec.n_starts - 1 and set(kinds) <= {"warm final", "cold final", "hop"}
+    assert kinds.count("hop") == spec.n_starts - 1
+    assert all(k == "hop" or k.startswith(("warm final (", "cold final (")) for k in kinds)
     best = min(key for _, key in t["candidates"])
     assert t["winner"] == "N - 1 design plus an inactive section" or \
         (best == (0, pytest.approx(traced[0].phase_lag_deg)) and t["winner"] in kinds)

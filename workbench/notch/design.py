@@ -198,9 +198,14 @@ def _design_pool(envelope, n_sections, spec, warm, analytic, compiled, trace=Non
     warms = [w for w in warms if w.n_sections == n - 1]
     rng = np.random.default_rng([spec.seed, n, sum(map(ord, envelope.name))])
     probe = _PathProblem(envelope, spec, np.ones(n, bool) if spec.sample_rate_hz else np.zeros(n, bool))
-    starts = [s for w in warms for s in _insert_starts(probe, w) + _split_starts(w)]
+    starts, origin = [], []          # origin: each start's kind, for the trace
+    for w in warms:
+        ins, spl = _insert_starts(probe, w), _split_starts(w)
+        starts += ins + spl
+        origin += ["insert"] * len(ins) + ["split"] * len(spl)
     cold_starts = _allocation_starts(envelope, n) + [_cluster_start(envelope, n), _greedy_start(probe, n)]
     starts += cold_starts
+    origin += ["cold"] * len(cold_starts)
     iters, tried = 0, 0
     short = max(2, spec.max_rounds // 4)
 
@@ -265,7 +270,8 @@ def _design_pool(envelope, n_sections, spec, warm, analytic, compiled, trace=Non
         out.insert(0, _with_inactive_section(envelope, ref, spec, iters, tried, compiled))
     if trace is not None:
         n_warm = len(starts) - len(cold_starts)
-        kinds = ["warm final" if i < n_warm else "cold final" for i in finals] + ["hop"] * (len(done) - len(finals))
+        kinds = [f"{'warm' if i < n_warm else 'cold'} final ({origin[i]}, screened {order.index(i) + 1})"
+                 for i in finals] + ["hop"] * (len(done) - len(finals))
         trace.append({"n_sections": n, "starts": len(starts), "warm_starts": n_warm,
                       "screen_cpu_s": clock[1] - clock[0], "finals_cpu_s": clock[2] - clock[1],
                       "hops_cpu_s": time.process_time() - clock[2],
