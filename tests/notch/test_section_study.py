@@ -78,12 +78,13 @@ class _FakePool:
     N of the warm starts) so that the nesting can be checked without running the optimiser."""
 
     def __init__(self, curves):
-        self.curves, self.calls = curves, []
+        self.curves, self.calls, self.lean = curves, [], []
 
-    def __call__(self, env, n, spec, warm=(), method="compiled"):
+    def __call__(self, env, n, spec, warm=(), method="compiled", lean=False):
         from types import SimpleNamespace
 
         self.calls.append((env.name, n, sorted(w.n_sections for w in warm)))
+        self.lean.append((n, lean))
         lag = self.curves[env.name](n)
         return [SimpleNamespace(name=env.name, n_sections=n, phase_lag_deg=lag, bode_limit_deg=1.0,
                                 excess_lag_deg=lag - 1.0, feasible=True, max_violation_db=-0.01,
@@ -123,6 +124,8 @@ def test_extension_continues_a_path_until_the_rule_freezes_and_flags_the_cap(mon
     for name, length in study.studied_sections.items():
         assert [(n, w) for p, n, w in fake.calls if p == name] == \
             [(n, [n - 1] if n > 1 else []) for n in range(1, length + 1)]
+    # the designs beyond the study range (and only those) use the lean search
+    assert all(lean == (n > 4) for n, lean in fake.lean) and any(lean for _, lean in fake.lean)
     # the extension's choice is the rule on the whole (extended) curve
     for name, ds in study.designs.items():
         assert study.chosen[name] == choose_sections([d.phase_lag_deg for d in ds], min_improvement_deg=0.1)

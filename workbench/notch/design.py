@@ -172,10 +172,17 @@ def design_path(envelope: PathEnvelope, n_sections: int, spec: NotchSpec | None 
 
 
 def design_pool(envelope: PathEnvelope, n_sections: int, spec: NotchSpec | None = None, *,
-                warm=None, analytic: bool = True, method: str = "compiled", trace: list | None = None
-                ) -> list[PathDesign]:
+                warm=None, analytic: bool = True, method: str = "compiled", lean: bool = False,
+                trace: list | None = None) -> list[PathDesign]:
     """:func:`design_path`'s finished results, best first, distinct in lag (the nested study keeps the
     best few as the next ``N``'s warm starts: a beam, less dependent on one lucky or unlucky ``N``).
+
+    ``lean``: the search of the study's extension beyond its range (:func:`workbench.notch.study.section_study`):
+    no split starts and no basin hopping, only the warm starts that add a section and the cold starts.  On the
+    generic fighter neither split starts nor jitters ever gave the best design beyond N = 8 (q N = 9..15,
+    p N = 9..10: the insert start screened first or second, once a cold start), while they took about 60 %
+    of each design's CPU there (``benchmarks/bench_notch.py --trace``); inside N = 1..8 both do win (nz at
+    N = 2 and 4, ny at 5 by a split; q at N = 2, 3, 4 and 7 by a jitter) and are kept.
 
     ``trace`` (a list; benchmark use): one dict is appended saying where the CPU time of this design
     went (``screen_cpu_s``, ``finals_cpu_s``, ``hops_cpu_s``), the starts, and which stage gave the
@@ -183,11 +190,11 @@ def design_pool(envelope: PathEnvelope, n_sections: int, spec: NotchSpec | None 
     """
     if _check_method(method):
         with single_thread_blas():
-            return _design_pool(envelope, n_sections, spec, warm, analytic, True, trace)
-    return _design_pool(envelope, n_sections, spec, warm, analytic, False, trace)
+            return _design_pool(envelope, n_sections, spec, warm, analytic, True, lean, trace)
+    return _design_pool(envelope, n_sections, spec, warm, analytic, False, lean, trace)
 
 
-def _design_pool(envelope, n_sections, spec, warm, analytic, compiled, trace=None) -> list[PathDesign]:
+def _design_pool(envelope, n_sections, spec, warm, analytic, compiled, lean=False, trace=None) -> list[PathDesign]:
     spec = spec or NotchSpec()
     if not (isinstance(n_sections, (int, np.integer)) and 1 <= n_sections <= MAX_SECTIONS):
         raise ValidationError(f"n_sections: must be an integer from 1 to {MAX_SECTIONS} "
@@ -200,7 +207,7 @@ def _design_pool(envelope, n_sections, spec, warm, analytic, compiled, trace=Non
     probe = _PathProblem(envelope, spec, np.ones(n, bool) if spec.sample_rate_hz else np.zeros(n, bool))
     starts, origin = [], []          # origin: each start's kind, for the trace
     for w in warms:
-        ins, spl = _insert_starts(probe, w), _split_starts(w)
+        ins, spl = _insert_starts(probe, w), ([] if lean else _split_starts(w))
         starts += ins + spl
         origin += ["insert"] * len(ins) + ["split"] * len(spl)
     cold_starts = _allocation_starts(envelope, n) + [_cluster_start(envelope, n), _greedy_start(probe, n)]
@@ -252,7 +259,7 @@ def _design_pool(envelope, n_sections, spec, warm, analytic, compiled, trace=Non
     done = [run(_theta(screened[i][1])) for i in finals]
     best_key, best = min(done, key=lambda kr: kr[0])
     clock.append(time.process_time())
-    for _ in range(max(spec.n_starts - 1, 0)):      # basin hopping: jitters screened, the best one finished
+    for _ in range(0 if lean else max(spec.n_starts - 1, 0)):  # basin hopping (not when lean)
         hops = screen([_jitter(best.theta, rng) for _ in range(_HOP_JITTERS)], _HOP_JITTERS)
         cand = run(_theta(min(hops, key=lambda kr: kr[0])[1]))
         done.append(cand)

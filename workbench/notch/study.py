@@ -361,7 +361,8 @@ def section_study(envelopes, max_sections: int = 8, spec: NotchSpec | None = Non
     number of filter sections ... is not required"): a path whose
     :func:`choose_sections` picks the last ``N`` studied (one more section still
     gained ``min_improvement_deg`` or more) is continued alone with ``N + 1,
-    N + 2, ...`` (same beam, warm starts from its best ``N - 1`` designs) until
+    N + 2, ...`` (same beam, warm starts from its best ``N - 1`` designs; the compiled designer's lean
+    search there, see ``lean`` in :func:`workbench.notch.design.design_pool`) until
     the rule picks an ``N`` below the last one studied, or ``extend_to`` sections
     are reached; there :attr:`SectionStudy.capped` says the ``N`` was not frozen.
     ``extend_to`` None, 0 or ``max_sections``: no extension.
@@ -418,7 +419,7 @@ def _study_path(env: PathEnvelope, task, progress=None) -> list[PathDesign]:
             c = choose_sections([d.phase_lag_deg for d in ds], [d.feasible for d in ds], min_improvement_deg, acc)
             if c < len(ds) and (acc is None or ds[c - 1].phase_lag_deg <= acc):
                 break              # frozen: the rule picks an N below the last one studied (within budget)
-        pool = design_pool(env, n, spec, warm=beam, method=method)
+        pool = design_pool(env, n, spec, warm=beam, method=method, lean=n > max_sections and method == "compiled")
         ds.append(pool[0])
         beam = [d for d in pool if d.feasible][:beam_width] or pool[:1]
         if progress is not None:
