@@ -178,11 +178,12 @@ def design_pool(envelope: PathEnvelope, n_sections: int, spec: NotchSpec | None 
     best few as the next ``N``'s warm starts: a beam, less dependent on one lucky or unlucky ``N``).
 
     ``lean``: the search of the study's extension beyond its range (:func:`workbench.notch.study.section_study`):
-    no split starts and no basin hopping, only the warm starts that add a section and the cold starts.  On the
-    generic fighter neither split starts nor jitters ever gave the best design beyond N = 8 (q N = 9..15,
-    p N = 9..10: the insert start screened first or second, once a cold start), while they took about 60 %
-    of each design's CPU there (``benchmarks/bench_notch.py --trace``); inside N = 1..8 both do win (nz at
-    N = 2 and 4, ny at 5 by a split; q at N = 2, 3, 4 and 7 by a jitter) and are kept.
+    no basin hopping.  On the generic fighter a jitter never gave the best design beyond N = 8 (q N = 9..15,
+    p N = 9..10) while the hopping took 20 to 40 % of each design's CPU there (``benchmarks/bench_notch.py
+    --trace``); inside N = 1..8 it does win (q at N = 2, 3, 4 and 7) and is kept.  The split starts stay
+    in the lean search too: they never won there either, but without them the screening keeps fewer starts
+    after its first cut, and q lost the cold start that wins at N = 12 (3.098 against 3.023 deg, and then
+    N = 16 instead of 14).
 
     ``trace`` (a list; benchmark use): one dict is appended saying where the CPU time of this design
     went (``screen_cpu_s``, ``finals_cpu_s``, ``hops_cpu_s``), the starts, and which stage gave the
@@ -207,7 +208,7 @@ def _design_pool(envelope, n_sections, spec, warm, analytic, compiled, lean=Fals
     probe = _PathProblem(envelope, spec, np.ones(n, bool) if spec.sample_rate_hz else np.zeros(n, bool))
     starts, origin = [], []          # origin: each start's kind, for the trace
     for w in warms:
-        ins, spl = _insert_starts(probe, w), ([] if lean else _split_starts(w))
+        ins, spl = _insert_starts(probe, w), _split_starts(w)
         starts += ins + spl
         origin += ["insert"] * len(ins) + ["split"] * len(spl)
     cold_starts = _allocation_starts(envelope, n) + [_cluster_start(envelope, n), _greedy_start(probe, n)]
