@@ -65,6 +65,7 @@ import concurrent.futures
 import math
 import multiprocessing
 import os
+import time
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -171,16 +172,30 @@ def design_path(envelope: PathEnvelope, n_sections: int, spec: NotchSpec | None 
 
 
 def design_pool(envelope: PathEnvelope, n_sections: int, spec: NotchSpec | None = None, *,
-                warm=None, analytic: bool = True, method: str = "compiled") -> list[PathDesign]:
+                warm=None, analytic: bool = True, method: str = "compiled", lean: bool = False,
+                trace: list | None = None) -> list[PathDesign]:
     """:func:`design_path`'s finished results, best first, distinct in lag (the nested study keeps the
-    best few as the next ``N``'s warm starts: a beam, less dependent on one lucky or unlucky ``N``)."""
+    best few as the next ``N``'s warm starts: a beam, less dependent on one lucky or unlucky ``N``).
+
+    ``lean``: the search of the study's extension beyond its range (:func:`workbench.notch.study.section_study`):
+    no basin hopping.  On the generic fighter a jitter never gave the best design beyond N = 8 (q N = 9..15,
+    p N = 9..10) while the hopping took 20 to 40 % of each design's CPU there (``benchmarks/bench_notch.py
+    --trace``); inside N = 1..8 it does win (q at N = 2, 3, 4 and 7) and is kept.  The split starts stay
+    in the lean search too: they never won there either, but without them the screening keeps fewer starts
+    after its first cut, and q lost the cold start that wins at N = 12 (3.098 against 3.023 deg, and then
+    N = 16 instead of 14).
+
+    ``trace`` (a list; benchmark use): one dict is appended saying where the CPU time of this design
+    went (``screen_cpu_s``, ``finals_cpu_s``, ``hops_cpu_s``), the starts, and which stage gave the
+    best design (``winner``: ``"warm final"``, ``"cold final"`` or ``"hop"``) with each candidate's key.
+    """
     if _check_method(method):
         with single_thread_blas():
-            return _design_pool(envelope, n_sections, spec, warm, analytic, True)
-    return _design_pool(envelope, n_sections, spec, warm, analytic, False)
+            return _design_pool(envelope, n_sections, spec, warm, analytic, True, lean, trace)
+    return _design_pool(envelope, n_sections, spec, warm, analytic, False, lean, trace)
 
 
-def _design_pool(envelope, n_sections, spec, warm, analytic, compiled) -> list[PathDesign]:
+def _design_pool(envelope, n_sections, spec, warm, analytic, compiled, lean=False, trace=None) -> list[PathDesign]:
     spec = spec or NotchSpec()
     if not (isinstance(n_sections, (int, np.integer)) and 1 <= n_sections <= MAX_SECTIONS):
         raise ValidationError(f"n_sections: must be an integer from 1 to {MAX_SECTIONS} "
@@ -191,9 +206,14 @@ def _design_pool(envelope, n_sections, spec, warm, analytic, compiled) -> list[P
     warms = [w for w in warms if w.n_sections == n - 1]
     rng = np.random.default_rng([spec.seed, n, sum(map(ord, envelope.name))])
     probe = _PathProblem(envelope, spec, np.ones(n, bool) if spec.sample_rate_hz else np.zeros(n, bool))
-    starts = [s for w in warms for s in _insert_starts(probe, w) + _split_starts(w)]
+    starts, origin = [], []          # origin: each start's kind, for the trace
+    for w in warms:
+        ins, spl = _insert_starts(probe, w), _split_starts(w)
+        starts += ins + spl
+        origin += ["insert"] * len(ins) + ["split"] * len(spl)
     cold_starts = _allocation_starts(envelope, n) + [_cluster_start(envelope, n), _greedy_start(probe, n)]
     starts += cold_starts
+    origin += ["cold"] * len(cold_starts)
     iters, tried = 0, 0
     short = max(2, spec.max_rounds // 4)
 
@@ -230,14 +250,17 @@ def _design_pool(envelope, n_sections, spec, warm, analytic, compiled) -> list[P
             out.append((r.key(), theta))
         return out
 
+    clock = [time.process_time()]
     screened = screen(starts, _SCREEN_KEEP)
+    clock.append(time.process_time())
     order = sorted(range(len(starts)), key=lambda i: screened[i][0])
     # to convergence: the best two, and the best cold start (the envelope's own structure) for diversity
     cold = min(range(len(starts) - len(cold_starts), len(starts)), key=lambda i: screened[i][0])
     finals = order[:2] + ([cold] if cold not in order[:2] else [])
     done = [run(_theta(screened[i][1])) for i in finals]
     best_key, best = min(done, key=lambda kr: kr[0])
-    for _ in range(max(spec.n_starts - 1, 0)):      # basin hopping: jitters screened, the best one finished
+    clock.append(time.process_time())
+    for _ in range(0 if lean else max(spec.n_starts - 1, 0)):  # basin hopping (not when lean)
         hops = screen([_jitter(best.theta, rng) for _ in range(_HOP_JITTERS)], _HOP_JITTERS)
         cand = run(_theta(min(hops, key=lambda kr: kr[0])[1]))
         done.append(cand)
@@ -249,8 +272,20 @@ def _design_pool(envelope, n_sections, spec, warm, analytic, compiled) -> list[P
             res.iterations, res.starts = iters, tried
             out.append(res)
     ref = min((w for w in warms if w.feasible), key=lambda w: w.phase_lag_deg, default=None)
-    if ref is not None and (not out[0].feasible or out[0].phase_lag_deg > ref.phase_lag_deg):
+    fallback = ref is not None and (not out[0].feasible or out[0].phase_lag_deg > ref.phase_lag_deg)
+    if fallback:
+        assert ref is not None
         out.insert(0, _with_inactive_section(envelope, ref, spec, iters, tried, compiled))
+    if trace is not None:
+        n_warm = len(starts) - len(cold_starts)
+        kinds = [f"{'warm' if i < n_warm else 'cold'} final ({origin[i]}, screened {order.index(i) + 1})"
+                 for i in finals] + ["hop"] * (len(done) - len(finals))
+        trace.append({"n_sections": n, "starts": len(starts), "warm_starts": n_warm,
+                      "screen_cpu_s": clock[1] - clock[0], "finals_cpu_s": clock[2] - clock[1],
+                      "hops_cpu_s": time.process_time() - clock[2],
+                      "candidates": [(kind, k) for kind, (k, _) in zip(kinds, done, strict=True)],
+                      "winner": "N - 1 design plus an inactive section" if fallback else
+                      kinds[min(range(len(done)), key=lambda i: done[i][0])]})
     return out
 
 
