@@ -140,3 +140,19 @@ def test_attitude_path_bounds_a_dispersed_gain_stabilized_mode(traj):
     k = rp.modes.names.index("bending_2")
     peak = float(rp.margins(None, [0.0]).mode_peak_gain_db[0, k])
     assert -peak - 6.0 < 6.02 and f"{peak:.2f} dB" in text
+
+
+def test_rows_at_or_above_nyquist_are_clipped_below_it():
+    # a cut at a margin near the Nyquist frequency (CR-826's rigid gain-margin crossing) was refused
+    from workbench.launch_vehicle.flight_design import Row, rows_requirements
+    rows = [Row("gain", None, -3.0, band_hz=(24.0 / 1.05, 24.0 * 1.05), source="cut", rationale="near"),
+            Row("gain", None, -3.0, band_hz=(26.0, 27.0), source="cut", rationale="above"),
+            Row("gain", -1.0, 1.0, band_hz=(0.1, 1.0), source="base", rationale="low"),
+            Row("phase", -10.0, None, frequency_hz=30.0, source="cut", rationale="phase above")]
+    req = rows_requirements(rows, 1 / 50)                     # Nyquist 25 Hz
+    bands = [tuple(g.band_hz) for g in req.gain]
+    assert bands[0] == pytest.approx((24.0 / 1.05, 0.999 * 25.0))
+    assert bands[1] == pytest.approx((0.99 * 25.0, 0.999 * 25.0))
+    assert bands[2] == pytest.approx((0.1, 1.0))
+    assert req.phase[0].frequency_hz == pytest.approx(0.999 * 25.0)
+    assert "clipped below the Nyquist" in req.gain[1].rationale and "Nyquist" not in req.gain[2].rationale

@@ -44,7 +44,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -111,7 +111,14 @@ class Row:
 
 def rows_requirements(rows, sample_time_s: float, *, name: str = "", order: int | None = None,
                       shift_db: float = 0.0, design: dict | None = None, source: str = "<flight rows>") -> Requirements:
-    """The rows as a z-domain :class:`Requirements` (gain bounds shifted by ``-shift_db``)."""
+    """The rows as a z-domain :class:`Requirements` (gain bounds shifted by ``-shift_db``).
+
+    Rows derived from the vehicle can reach the Nyquist frequency (a gain-stabilization band around a
+    mode near it, a cut at a margin's frequency there), where a discrete filter's response folds back:
+    such a band is clipped to end at 0.999 of Nyquist (one wholly above keeps a band just below it, and
+    a phase row is moved there), and its rationale says so.
+    """
+    rows = [_below_nyquist(r, 0.5 / float(sample_time_s)) for r in rows]
     meta: dict = {"name": name or "rate filter requirements", "domain": "z", "sample_time_s": float(sample_time_s)}
     if order is not None:
         meta["order"] = int(order)
@@ -120,6 +127,21 @@ def rows_requirements(rows, sample_time_s: float, *, name: str = "", order: int 
     if design:
         doc["design"] = dict(design)
     return parse_requirements(doc, source)
+
+
+def _below_nyquist(row: Row, nyquist_hz: float) -> Row:
+    top = 0.999 * nyquist_hz
+    if row.kind == "phase":
+        if not row.frequency_hz >= top:
+            return row
+        return replace(row, frequency_hz=top, rationale=f"{row.rationale} (at {row.frequency_hz:.4g} Hz, moved "
+                                                          f"below the Nyquist frequency {nyquist_hz:.4g} Hz)")
+    lo, hi = row.band_hz
+    if not hi >= top:
+        return row
+    band = (lo, top) if lo < 0.99 * nyquist_hz else (0.99 * nyquist_hz, top)
+    return replace(row, band_hz=band, rationale=f"{row.rationale} (band {lo:.4g}..{hi:.4g} Hz clipped below the "
+                                                 f"Nyquist frequency {nyquist_hz:.4g} Hz)")
 
 
 def _base_rows(base: Requirements | None, drop_phase=()) -> list[Row]:
