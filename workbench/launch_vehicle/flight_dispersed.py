@@ -118,9 +118,9 @@ def dispersed_rate_path(ft: FlightTime, autopilot: PDAutopilot, criteria: Criter
     """``A_i``, ``R_i`` of the dispersed cases ``cases`` of ``ft`` with ``autopilot`` (its rate filter
     ignored; digital autopilots), each on its own mode-resolving grid."""
     ap = dataclasses.replace(autopilot, rate_filter=None)
-    kw = {"Kp": cases.Kp, "Kd": cases.Kd, "delay_s": cases.delay_s}
-    l1 = open_loop(ft, ap, cases.params, **kw)
-    l2 = open_loop(ft, dataclasses.replace(ap, rate_filter=_gain_filter(2.0, ap.sample_time_s)), cases.params, **kw)
+    l1 = open_loop(ft, ap, cases.params, Kp=cases.Kp, Kd=cases.Kd, delay_s=cases.delay_s)
+    l2 = open_loop(ft, dataclasses.replace(ap, rate_filter=_gain_filter(2.0, ap.sample_time_s)), cases.params,
+                   Kp=cases.Kp, Kd=cases.Kd, delay_s=cases.delay_s)
     f = l1.grid(points_per_decade, points_per_mode)
     ny = l1.nyquist_hz
     ends = np.tile([0.0, ny or 0.0], (l1.nc, 1))
