@@ -29,7 +29,8 @@ TARGET_S = 120.0
 
 def run_in_process(out_root: Path) -> float:
     from workbench.report import QUIET, write_report
-    from workbench.studies.common import read_study, run_study
+    from workbench.studies.common import read_study
+    from workbench.studies.run import run_study
 
     total = 0.0
     for name in STUDIES:
