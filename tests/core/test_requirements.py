@@ -139,6 +139,7 @@ def test_continuous_phase_stops_refining_a_noise_like_response():
         calls.append(f.size)
         return np.exp(1j * 1e9 * f)         # 5 deg steps would need ~1e10 points up to 1 Hz
 
-    out = continuous_phase_deg(noisy, [0.5, 1.0])
+    with pytest.warns(RuntimeWarning, match="not resolved"):
+        out = continuous_phase_deg(noisy, [0.5, 1.0])
     assert out.shape == (2,) and np.all(np.isfinite(out))
     assert sum(calls) <= 2 * rq._MAX_PHASE_GRID

@@ -81,11 +81,19 @@ def test_reach_is_an_upper_bound_that_includes_the_flown_filter(setup):
     out = dispersed_reach(drp, filt, 1.0, gains_db=[-2.0, 0.0, 2.0], phases_deg=[-20.0, 0.0, 20.0], near=4)
     short = {k for k, v in slack.items() if k != "delay_margin" and np.mean(v >= 0) < 1.0}
     assert short and {r.criterion for r in out} == short
+    assert any(r.reachable for r in out) and any(r.excluded for r in out)      # both branches below are run
     for r in out:
         assert r.fraction_best >= r.fraction_now - 1e-12
         assert math.isclose(r.fraction_now, float(np.mean(slack[r.criterion] >= 0)))
         assert r.gain_db in (-2.0, 0.0, 2.0) and r.phase_deg in (-20.0, 0.0, 20.0)
-        assert r.reachable == (r.fraction_best >= 1.0) and (r.rule_gain_db is None) == (not r.reachable)
+        # the scan's fraction is an upper bound; reachable only with a factor verified on every case
+        assert (r.rule_gain_db is None) == (not r.reachable) and (r.fraction_rule is None) == (not r.reachable)
+        assert not (r.reachable and r.excluded) and r.excluded == (r.fraction_best < 1.0)
+        if r.reachable:
+            assert r.fraction_rule <= r.fraction_best + 1e-12
+            p = 10 ** (r.rule_gain_db / 20) * np.exp(1j * np.radians(r.rule_phase_deg))
+            exact = drp.margins(filt, [p]).margin_slack()[r.criterion]
+            assert np.all(np.isfinite(exact) & (exact >= 0))                # every case, computed anew
         assert r.scanned_cases <= drp.n
 
 

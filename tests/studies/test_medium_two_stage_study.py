@@ -128,9 +128,26 @@ def test_the_shipped_files_are_the_derivation():
     spec = importlib.util.spec_from_file_location("medium_two_stage_derivation", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    assert VEHICLE.read_text(encoding="utf-8") == mod.vehicle_toml()
-    assert model_path("filters/medium_two_stage_requirements.toml").read_text(encoding="utf-8") == \
-        mod.requirements_toml(VEHICLE)
+    # numbers to the files' 4 significant digits (a value at a rounding edge may print one digit apart with
+    # another LAPACK), everything else exactly
+    _same(tomllib.loads(VEHICLE.read_text(encoding="utf-8")), tomllib.loads(mod.vehicle_toml()), "vehicle")
+    _same(tomllib.loads(model_path("filters/medium_two_stage_requirements.toml").read_text(encoding="utf-8")),
+          tomllib.loads(mod.requirements_toml(VEHICLE)), "requirements")
+
+
+def _same(a, b, where):
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and set(a) == set(b), where
+        for k in a:
+            _same(a[k], b[k], f"{where}.{k}")
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _same(x, y, f"{where}[{i}]")
+    elif isinstance(a, (int, float)) and not isinstance(a, bool):
+        assert isinstance(b, (int, float)) and b == pytest.approx(a, rel=2e-3, abs=1e-9), where
+    else:
+        assert a == b, where
 
 
 # ------------------------------------------------------------------ slow: the study run

@@ -19,6 +19,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -395,7 +396,8 @@ def continuous_phase_deg(function: Callable[[np.ndarray], np.ndarray], frequency
     principal value there (0 for a filter with positive DC gain).  The refinement stops at
     ``_MAX_PHASE_GRID`` points: a response that is numerical noise (a high-order direct form near
     DC, whose phase jumps at every refinement) would otherwise double the grid each pass, to
-    tens of millions of points; there the phase is as meaningless as the response.
+    tens of millions of points; there the phase is as meaningless as the response, and a
+    ``RuntimeWarning`` says so.
     """
     f_req = np.atleast_1d(np.asarray(frequency_hz, float))
     f0 = f_start_hz or f_req.min() * 1e-4
@@ -404,7 +406,12 @@ def continuous_phase_deg(function: Callable[[np.ndarray], np.ndarray], frequency
     for _ in range(40):
         step = np.angle(h[1:] / h[:-1])
         bad = np.flatnonzero(np.abs(np.degrees(step)) > max_step_deg)
-        if bad.size == 0 or grid.size + bad.size > _MAX_PHASE_GRID:
+        if bad.size == 0:
+            break
+        if grid.size + bad.size > _MAX_PHASE_GRID:
+            warnings.warn(f"continuous_phase_deg: the phase is not resolved within {_MAX_PHASE_GRID} points (the "
+                          "response looks like numerical noise); the phase returned may be off by multiples of "
+                          "360 deg", RuntimeWarning, stacklevel=2)
             break
         mid = np.sqrt(grid[bad] * grid[bad + 1])
         new_h = function(mid)

@@ -115,8 +115,9 @@ def rows_requirements(rows, sample_time_s: float, *, name: str = "", order: int 
 
     Rows derived from the vehicle can reach the Nyquist frequency (a gain-stabilization band around a
     mode near it, a cut at a margin's frequency there), where a discrete filter's response folds back:
-    such a band is clipped to end at 0.999 of Nyquist (one wholly above keeps a band just below it, and
-    a phase row is moved there), and its rationale says so.
+    such a gain band is clipped to end at 0.999 of Nyquist (one wholly above keeps a band just below it),
+    and its rationale says so.  A phase row is not moved (above Nyquist the phase is the folded
+    frequency's, negated, so its bound would not carry over); one at or above Nyquist is refused.
     """
     rows = [_below_nyquist(r, 0.5 / float(sample_time_s)) for r in rows]
     meta: dict = {"name": name or "rate filter requirements", "domain": "z", "sample_time_s": float(sample_time_s)}
@@ -131,11 +132,8 @@ def rows_requirements(rows, sample_time_s: float, *, name: str = "", order: int 
 
 def _below_nyquist(row: Row, nyquist_hz: float) -> Row:
     top = 0.999 * nyquist_hz
-    if row.kind == "phase":
-        if not row.frequency_hz >= top:
-            return row
-        return replace(row, frequency_hz=top, rationale=f"{row.rationale} (at {row.frequency_hz:.4g} Hz, moved "
-                                                          f"below the Nyquist frequency {nyquist_hz:.4g} Hz)")
+    if row.kind == "phase":         # a discrete filter's phase above Nyquist is the fold's, negated: left as is
+        return row
     lo, hi = row.band_hz
     if not hi >= top:
         return row

@@ -20,13 +20,17 @@ case at once:
   case no factor serves.  A best fraction below the rule's means that no change of the filter
   response near that criterion's frequency, within the scanned ranges, meets the rule at that time:
   the cases of one flight time conflict, so a filter *schedule* (one filter per flight-time segment)
-  cannot help either.  A best fraction at or above it means the criterion *alone* is reachable,
-  and :func:`robust_rows` turns the factor into rows.  The model's assumption (a constant factor
+  cannot help either.  A best fraction at or above it is only an upper bound; the factor nearest to
+  ``p = 1`` that may meet the rule is verified on every case, and only then is the criterion *alone*
+  reachable (:func:`robust_rows` turns that factor into rows).  The model's assumption (a constant factor
   over the frequencies the margin depends on) is the one the design loop's cuts make; the spread
   of the criterion's frequency over the failing cases is reported with it;
-* :func:`attitude_decided` names the gain-stabilized modes the attitude path alone already decides
-  (no rate filter can help them); :class:`DispersedCheck` runs the scan for several flight times after
-  every design round and gives rows for chosen criteria (the ``dispersed`` hook of the design loop).
+* :func:`attitude_decided` names the gain-stabilized modes whose attitude path alone (the rate path
+  removed, ``H = 0``) is within the dispersion's damping lift of the criterion: a rate filter meets
+  their lightly damped cases only by cancelling the attitude path near the mode (``H`` near
+  ``-A / R``), far from the flown response and outside the scan, so they are not scanned;
+  :class:`DispersedCheck` runs the scan for several flight times after every design round and gives
+  rows for chosen criteria (the ``dispersed`` hook of the design loop).
 
 Rows from several criteria at once need not be jointly feasible: each criterion is scanned alone.
 """
@@ -190,14 +194,23 @@ class CriterionReach:
     fraction_best_base: float | None = None     # the best factor the base rows allow at the median frequency
     base_bounds: str = ""               # the base rows there (absolute gain dB / phase deg of the flown filter)
     rule_cells: tuple = ()              # every scanned (gain dB, phase deg) that meets the rule (base rows aside)
+    rule_candidates: tuple = ()         # the cells that may meet it within the base rows, nearest to p = 1 first
+    fraction_rule: float | None = None  # the rule factor's fraction over ALL the cases (verified; None: no factor
+                                        # tried met the rule on every case, and rule_gain_db is None)
 
     @property
     def reachable(self) -> bool:
-        return self.fraction_best >= self.required_fraction
+        """A factor (within the base rows where they bound it) meets the rule, verified on every case."""
+        return self.fraction_rule is not None and self.fraction_rule >= self.required_fraction
 
     @property
     def reachable_in_base(self) -> bool:
-        return self.reachable and (self.fraction_best_base is None or self.fraction_best_base >= self.required_fraction)
+        return self.reachable
+
+    @property
+    def excluded(self) -> bool:
+        """No scanned factor meets the rule: even the upper bound ``fraction_best`` is below it."""
+        return _best_bound(self) < self.required_fraction
 
     @property
     def shortfall_pct(self) -> float:
@@ -205,7 +218,13 @@ class CriterionReach:
         return max(0.0, 100 * (self.required_fraction - self.fraction_best))
 
     def as_dict(self) -> dict:
-        return {**dataclasses.asdict(self), "reachable": self.reachable, "shortfall_pct": self.shortfall_pct}
+        return {**dataclasses.asdict(self), "reachable": self.reachable, "excluded": self.excluded,
+                "shortfall_pct": self.shortfall_pct}
+
+
+def _best_bound(r: CriterionReach) -> float:
+    """The upper bound of the best fraction (within the base rows where they bound it)."""
+    return r.fraction_best if r.fraction_best_base is None else min(r.fraction_best, r.fraction_best_base)
 
 
 def _describe(ok: np.ndarray, G: np.ndarray, P: np.ndarray) -> str:
@@ -253,7 +272,7 @@ def _reach(label, name, unit, slack0, f0, S, G, P, scanned, fraction, allowed=No
     cand = np.flatnonzero(np.isclose(frac.ravel(), best))
     a, b = np.unravel_index(int(cand[np.argmin(dist.ravel()[cand])]), G.shape)
     # the rule's case at the best factor: the (1 - fraction) quantile of every case's slack (unscanned: +inf)
-    k = int(math.floor((1 - fraction) * n))
+    k = n - math.ceil(fraction * n - 1e-9)         # the case with exactly a fraction >= ``fraction`` at or above it
     col = np.sort(S[a, b])
     q = float(col[k]) if k < col.size else math.inf
     fail = slack0 < 0
@@ -289,17 +308,29 @@ def _reach(label, name, unit, slack0, f0, S, G, P, scanned, fraction, allowed=No
         if ok_b is not None:
             fb = float(frac[ok_b].max()) if ok_b.any() else 0.0
             pick = meets & ok_b                 # the least change the base rows allow
-    rg = rp = None
-    if pick.any():
-        kr = int(np.argmin(np.where(pick, dist, np.inf).ravel()))
-        rg, rp = float(G.ravel()[kr]), float(P.ravel()[kr])
+    order = [int(i) for i in np.argsort(np.where(pick, dist, np.inf).ravel(), kind="stable") if pick.ravel()[i]]
+    cand = tuple((float(G.ravel()[i]), float(P.ravel()[i])) for i in order)
     cells = tuple((float(g), float(ph)) for g, ph in zip(G[meets], P[meets], strict=True))
     return CriterionReach(label, name, unit, n, int(S.shape[2]), fraction, float(np.mean(slack0 >= 0)), best,
-                          float(G[a, b]), float(P[a, b]), q, fq, scanned, witness, rule, rg, rp, fb, bounds, cells)
+                          float(G[a, b]), float(P[a, b]), q, fq, scanned, witness, rule, None, None, fb, bounds, cells,
+                          cand)
+
+
+def _verified(drp: DispersedRatePath, filt: Filter | None, r: CriterionReach, tries: int) -> CriterionReach:
+    """``r`` with its rule factor verified on every case: the first of ``r.rule_candidates`` (at most
+    ``tries``) whose fraction over all the cases meets the rule (the scan's fractions count the
+    unscanned cases as meeting it, an upper bound that cannot show a factor meets the rule)."""
+    for g, ph in r.rule_candidates[:tries]:
+        sl = drp.margins(filt, [10 ** (g / 20) * np.exp(1j * np.radians(ph))]).margin_slack()[r.criterion]
+        frac = float(np.mean(np.isfinite(sl) & (sl >= 0)))
+        if frac >= r.required_fraction:
+            return dataclasses.replace(r, rule_gain_db=g, rule_phase_deg=ph, fraction_rule=frac)
+    return r
 
 
 def dispersed_reach(drp: DispersedRatePath, filt: Filter | None, fraction: float, *, names=None,
-                    gains_db=GAINS_DB, phases_deg=PHASES_DEG, near: int = 40, base=None) -> list[CriterionReach]:
+                    gains_db=GAINS_DB, phases_deg=PHASES_DEG, near: int = 40, base=None,
+                    verify: int = 4) -> list[CriterionReach]:
     """For every criterion (of ``names``, default all but the delay margin) that fewer than
     ``fraction`` of ``drp``'s cases meet with ``filt``: :class:`CriterionReach` (module docstring).
 
@@ -307,7 +338,10 @@ def dispersed_reach(drp: DispersedRatePath, filt: Filter | None, fraction: float
     the ``near`` passing cases of least slack; the fractions count the other cases as meeting the
     criterion at every factor (an upper bound).  ``base`` (a :class:`~workbench.core.requirements.Requirements`
     on the flown filter, e.g. seed 000 Table 1): also the best fraction among the factors its rows
-    allow at the criterion's median frequency (``fraction_best_base``)."""
+    allow at the criterion's median frequency (``fraction_best_base``).  The rule factor is then verified on
+    every case (``verify``: the nearest candidates to ``p = 1`` tried, :attr:`CriterionReach.fraction_rule`), so
+    ``reachable`` is shown, and ``excluded`` (the upper bound below the rule) is shown too; a criterion that is
+    neither is open: the scan does not exclude it and no factor tried was verified."""
     bm0 = drp.margins(filt, [1.0])
     slack = bm0.margin_slack()
     names = [k for k in (names or slack) if k != "delay_margin"]
@@ -331,8 +365,9 @@ def dispersed_reach(drp: DispersedRatePath, filt: Filter | None, fraction: float
         if k in bm0.modes.names and bm0.modes.kinds[bm0.modes.names.index(k)] == "slosh":
             unit = "dB or deg"
         s0 = np.where(np.isfinite(slack[k]), slack[k], -np.inf)
-        out.append(_reach(drp.label, k, unit, s0, _margin_frequency(bm0, k), S[k], G, P, scanned, fraction,
-                          lambda f_m: _base_allowed(base, filt, f_m, G, P)))
+        r = _reach(drp.label, k, unit, s0, _margin_frequency(bm0, k), S[k], G, P, scanned, fraction,
+                   lambda f_m: _base_allowed(base, filt, f_m, G, P))
+        out.append(_verified(drp, filt, r, verify))
     return out
 
 
@@ -370,10 +405,12 @@ def robust_rows(reach, filt: Filter, row_type, cut: int = 0) -> list:
 
 
 def attitude_decided(ft: FlightTime, autopilot: PDAutopilot, criteria: Criteria, damping_lo: float) -> list[str]:
-    """The gain-stabilized modes that the attitude path alone (the rate path removed: no rate filter
-    can do better) peaks within ``20 log10(1 / damping_lo)`` dB of their criterion: the lowest damping
-    scale of the dispersion raises a lightly damped peak by that much, so no rate filter meets them in
-    every dispersed case (the study's attitude-path paragraph states them)."""
+    """The gain-stabilized modes whose attitude path alone (the rate path removed, ``H = 0``) peaks
+    within ``20 log10(1 / damping_lo)`` dB of their criterion: the lowest damping scale of the
+    dispersion raises a lightly damped peak by that much.  ``H = 0`` is not the best a rate filter can
+    do (``H`` near ``-A / R`` cancels the attitude path near the mode), but such a filter is tens of dB
+    from the flown response and outside the scan, so these modes are left out of it (the study's
+    attitude-path paragraph states them)."""
     from workbench.launch_vehicle.rate_path import rate_path_loop
 
     bm = rate_path_loop(ft, autopilot, criteria).margins(None, [0.0])
@@ -425,10 +462,11 @@ class DispersedCheck:
 
 
 def time_conflicts(reach: dict, tolerance: float = 0.05) -> list[tuple]:
-    """Pairs of reachable criteria at *different* flight times whose median frequencies lie within
-    ``tolerance`` (relative) and that no common scanned change serves (their ``rule_cells`` are
-    disjoint): one filter cannot serve both times there, a scheduled set could.  ``reach``: time
-    label -> [CriterionReach]; returns ``(reach a, reach b)`` pairs."""
+    """Pairs of criteria at *different* flight times that may each meet the rule (their ``rule_cells``,
+    from the scan's upper bound, are not empty) whose median frequencies lie within ``tolerance``
+    (relative) and that no common scanned change serves (their ``rule_cells`` are disjoint): one
+    filter cannot serve both times there, a scheduled set could.  ``reach``: time label ->
+    [CriterionReach]; returns ``(reach a, reach b)`` pairs."""
     items = [r for rs in reach.values() for r in rs if r.rule_cells]
     out = []
     for i, a in enumerate(items):

@@ -138,13 +138,21 @@ def verification_rows(fd: FlightDesign, prefix: str = "whole flight") -> list[Su
 
 
 def _best(r) -> float:
+    """The verified fraction of the rule factor when there is one, else the scan's upper bound."""
+    if r.fraction_rule is not None:
+        return r.fraction_rule
     return r.fraction_best if r.fraction_best_base is None else min(r.fraction_best, r.fraction_best_base)
+
+
+def _status(r) -> str:
+    return "reachable alone" if r.reachable else "excluded" if r.excluded else "open"
 
 
 def reach_rows(fd: FlightDesign) -> list[SummaryRow]:
     """Per dispersed time and criterion that misses the rule: the most cases one constant change of
     the flown filter's response near that criterion's frequency meets (within the base rows; PASS:
-    the rule is reachable for that criterion alone)."""
+    a factor meets the rule for that criterion alone, verified on every case; otherwise the value is
+    the scan's upper bound)."""
     rows = []
     for t, (reach, _) in fd.dispersed.items():
         for r in reach:
@@ -155,7 +163,10 @@ def reach_rows(fd: FlightDesign) -> list[SummaryRow]:
                                    f"{g:+.1f} dB, {p:+.0f} deg at {r.frequency_hz[1]:.3g} Hz",
                                    bool(r.reachable_in_base),
                                    f"one constant change of the response, this criterion alone ({r.cases} cases; "
-                                   f"{100 * r.fraction_now:.1f} % now)"))
+                                   f"{100 * r.fraction_now:.1f} % now; "
+                                   + ("verified on every case)" if r.reachable else
+                                      "an upper bound: excluded)" if r.excluded else
+                                      "an upper bound: no factor tried verified on every case)")))
     return rows
 
 
@@ -224,12 +235,13 @@ def reach_text(fd: FlightDesign) -> str:
             "L = A + R H and the flown filter's response is multiplied by each constant change of a 5 x 5 scan "
             f"({g_lo:+g}..{g_hi:+g} dB, {p_lo:+g}..{p_hi:+g} deg) near that criterion's frequency (the model of the "
             "design loop's cuts; the cases that fail or nearly fail are scanned, the others counted as meeting it, "
-            "so a best fraction is an upper bound). ")
-    alone = [r for r in items if r.reachable_in_base]
-    short = [r for r in items if not r.reachable_in_base]
+            "so a best fraction is an upper bound; a factor that may meet the rule is then verified on every case). ")
+    alone = [r for r in items if r.reachable]
+    short = [r for r in items if r.excluded]
+    open_ = [r for r in items if not r.reachable and not r.excluded]
     if alone:
         text += (f"{len(alone)} of {len(items)} criteria can each be met alone, within Table 1's rows, by one such "
-                 "change: " + "; ".join(
+                 "change (verified on every case): " + "; ".join(
                      f"{r.criterion} at {r.time_label} ({100 * r.fraction_now:.1f} % now) by "
                      f"{r.rule_gain_db:+.1f} dB, {r.rule_phase_deg:+.0f} deg at {r.frequency_hz[1]:.3g} Hz "
                      f"({100 * _best(r):.1f} %)" for r in alone)
@@ -247,9 +259,12 @@ def reach_text(fd: FlightDesign) -> str:
                          f"(by {r.gain_db:+.1f} dB, {r.phase_deg:+.0f} deg at {r.frequency_hz[1]:.3g} Hz){inside}, "
                          f"{_best_short(r):.1f} points short of the rule; the rule's case misses it by {q}"
                          + (f"; {r.witness}" if r.witness else ""))
-        text += ("Criteria no single change of the filter response meets in the rule's share of the cases: "
-                 + "; ".join(parts) + ". The conflicting cases are of one flight time, so a filter schedule "
-                 "cannot help. ")
+        text += ("Criteria no scanned change of the filter response meets in the rule's share of the cases (the "
+                 "upper bound is below it): " + "; ".join(parts) + ". The conflicting cases are of one flight time, "
+                 "so a filter schedule cannot help. ")
+    if open_:
+        text += ("Open (the scan does not exclude them, but no factor tried met the rule on every case): " + "; ".join(
+            f"{r.criterion} at {r.time_label} (at most {100 * _best(r):.1f} %)" for r in open_) + ". ")
     conflicts = time_conflicts({t: v[0] for t, v in fd.dispersed.items()})
     if conflicts:
         text += ("Different flight times need changes no one filter gives at the same frequency, where a scheduled "
@@ -300,8 +315,9 @@ def _gain_text(fd: FlightDesign) -> str:
 
 def attitude_path_text(acc: dict, times: dict, autopilots: dict, criteria: dict, damping_lo: float) -> str:
     """For every gain-stabilized mode that misses the acceptance rule: its peak with the attitude
-    path alone (no rate path at all: no rate filter can do better) against the criterion and the
-    dispersion's damping range; empty when there is none."""
+    path alone (the rate path removed, ``H = 0``) against the criterion and the dispersion's damping
+    range; empty when there is none.  ``H = 0`` is not a bound on what a rate filter can do (one near
+    ``-A / R`` cancels the attitude path near the mode), and the text says so."""
     parts = []
     for t, items in acc.items():
         failing = [a["criterion"] for a in items if not a["passed"]]
@@ -325,8 +341,11 @@ def attitude_path_text(acc: dict, times: dict, autopilots: dict, criteria: dict,
                              f"dispersion ({damping_lo:g}) raises a lightly damped peak by {lift:.2f} dB")
     if not parts:
         return ""
-    return ("Criteria no rate filter can meet in every dispersed case: " + "; ".join(parts) + ". These cases are "
-            "decided by the attitude path (its filter) and the damping range, not by the rate filter.")
+    return ("Criteria the attitude path alone puts within the dispersion's damping lift: " + "; ".join(parts)
+            + ". With a rate filter near the flown one these lightly damped cases stay decided by the attitude "
+            "path (its filter) and the damping range; a rate filter meets them only by cancelling the attitude "
+            "path near the mode (H near -A/R, tens of dB from the flown response), which the design does not "
+            "attempt, so these modes are left out of the scan below.")
 
 
 def flight_section(fd: FlightDesign, acc: dict, fraction: float, requirements_table, extra: str = "") -> Section:
@@ -386,7 +405,7 @@ def flight_section(fd: FlightDesign, acc: dict, fraction: float, requirements_ta
                   None if r.fraction_best_base is None else 100 * r.fraction_best_base,
                   "none" if r.rule_gain_db is None else f"{r.rule_gain_db:+.1f} dB, {r.rule_phase_deg:+.0f} deg",
                   r.frequency_hz[1], f"{r.frequency_hz[0]:.3g}-{r.frequency_hz[2]:.3g}", r.scanned_cases,
-                  "reachable alone" if r.reachable_in_base else "UNREACHABLE")
+                  _status(r))
                  for reach_t, _ in fd.dispersed.values() for r in reach_t]
         body += [Paragraph(reach_text(fd)),
                  Table(("flight time", "criterion", "meeting now, %", "at best, %", "within Table 1, %",
