@@ -309,11 +309,11 @@ def _reach(label, name, unit, slack0, f0, S, G, P, scanned, fraction, allowed=No
             fb = float(frac[ok_b].max()) if ok_b.any() else 0.0
             pick = meets & ok_b                 # the least change the base rows allow
     order = [int(i) for i in np.argsort(np.where(pick, dist, np.inf).ravel(), kind="stable") if pick.ravel()[i]]
-    cand = tuple((float(G.ravel()[i]), float(P.ravel()[i])) for i in order)
+    rule_cand = tuple((float(G.ravel()[i]), float(P.ravel()[i])) for i in order)
     cells = tuple((float(g), float(ph)) for g, ph in zip(G[meets], P[meets], strict=True))
     return CriterionReach(label, name, unit, n, int(S.shape[2]), fraction, float(np.mean(slack0 >= 0)), best,
                           float(G[a, b]), float(P[a, b]), q, fq, scanned, witness, rule, None, None, fb, bounds, cells,
-                          cand)
+                          rule_cand)
 
 
 def _verified(drp: DispersedRatePath, filt: Filter | None, r: CriterionReach, tries: int) -> CriterionReach:
