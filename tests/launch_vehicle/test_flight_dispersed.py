@@ -202,6 +202,7 @@ def test_dispersed_check_scans_and_rows_only_the_chosen_criteria(setup):
 
 @pytest.mark.parametrize(("line", "match"), [
     ('dispersed_rows = ["rigid_gain_margn"]', "not a criterion"),
+    ('dispersed_rows = ["bending_9"]', "not a criterion of this vehicle.*slosh_LOX.*bending_4"),  # no such mode
     ("reach_gain_db = 0.0", "needs the reach scan"),
     ("reach_phase_deg = -1.0", "reach_phase_deg"),
 ])

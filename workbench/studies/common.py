@@ -382,8 +382,10 @@ def _launch_vehicle(doc: _Table, path: Path) -> LaunchVehicleSettings:
     workers = dt.integer("workers", None, lo=1, hi=MAX_WORKERS)
     margins_filter = dt.text("margins_filter", "eq9", choices=("eq9", "table1", "flight"))
     dt.finish()
+    modes = tuple(dict.fromkeys([f"slosh_{m.name}" for ft in vehicle.times.values() for m in ft.slosh]
+                                + [m.name for ft in vehicle.times.values() for m in ft.bending]))
     flight = (parse_flight(doc.sub("flight"), len(base.phase), MAX_DESIGN_ORDER, MAX_DESIGN_STARTS,
-                           vehicle.trajectory is not None) if doc.has("flight") else None)
+                           vehicle.trajectory is not None, modes) if doc.has("flight") else None)
     if margins_filter == "flight" and flight is None:
         raise dt.error("margins_filter", "\"flight\" needs a [flight] table")
 

@@ -43,9 +43,12 @@ class FlightSettings:
     dispersed_rows: tuple[str, ...] = ()
 
 
-def parse_flight(t, n_base_phase: int, max_order: int, max_starts: int, trajectory: bool = True) -> FlightSettings:
+def parse_flight(t, n_base_phase: int, max_order: int, max_starts: int, trajectory: bool = True,
+                 modes: tuple[str, ...] | None = None) -> FlightSettings:
     """``[flight]`` from a study table ``t`` (the study reader's checked table: ``integer``,
-    ``number``, ``numbers``, ``indices``, ``has``, ``error``, ``finish``)."""
+    ``number``, ``numbers``, ``indices``, ``has``, ``error``, ``finish``); ``modes``: the vehicle's
+    slosh and bending mode names (a ``dispersed_rows`` entry must be one of them or a rigid-body
+    criterion; None: any ``slosh_*`` or ``bending_*`` name)."""
     times = t.integer("times", 20, lo=1, hi=200)
     orders = tuple(int(o) for o in t.numbers("orders", (8.0, 10.0, 12.0), lo=2.0))
     for o in orders:
@@ -70,8 +73,13 @@ def parse_flight(t, n_base_phase: int, max_order: int, max_starts: int, trajecto
     known = ("aero_gain_margin", "rigid_gain_margin", "rigid_phase_margin")
     d_rows = t.strings("dispersed_rows", ())
     for name in d_rows:
-        if name not in known and not name.startswith(("slosh_", "bending_")):
+        if name in known:
+            continue
+        if modes is None and not name.startswith(("slosh_", "bending_")):
             raise t.error("dispersed_rows", f"{name!r} is not a criterion ({', '.join(known)}, or a mode name)")
+        if modes is not None and name not in modes:
+            raise t.error("dispersed_rows", f"{name!r} is not a criterion of this vehicle ({', '.join(known)}, "
+                          f"or one of its modes: {', '.join(modes)})")
     if d_rows and not (reach_g > 0 and reach_p > 0):
         raise t.error("dispersed_rows", "needs the reach scan (reach_gain_db and reach_phase_deg > 0)")
     t.finish()
