@@ -140,6 +140,12 @@ def _same(a, b, where):
         assert isinstance(b, dict) and set(a) == set(b), where
         for k in a:
             _same(a[k], b[k], f"{where}.{k}")
+    elif isinstance(a, list) and a and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in a):
+        # a series: to 4 digits of its own scale (a mode slope designed to be zero at a gyro is eigenvector
+        # noise, 1e-8 of the series, whose digits differ with the LAPACK build and its threads)
+        scale = max(abs(x) for x in a)
+        assert isinstance(b, list) and len(b) == len(a), where
+        assert b == pytest.approx(a, rel=2e-3, abs=2e-3 * scale), where
     elif isinstance(a, list):
         assert isinstance(b, list) and len(a) == len(b), where
         for i, (x, y) in enumerate(zip(a, b, strict=True)):
