@@ -102,6 +102,7 @@ def test_robust_rows_bound_the_side_the_change_moved():
     r = CriterionReach("max_q", "rigid_phase_margin", "deg", 10, 10, 0.99, 0.8, 1.0, 0.0, 10.0, 1.0,
                        (0.15, 0.18, 0.2), (-2, 2, -20, 20), "", (0, 0, 10, 20), 1.0, 10.0)
     rows = robust_rows([r], filt, Row)
+    assert all(x.criterion == "rigid_phase_margin" and x.source == "dispersed" for x in rows)
     assert {(x.kind, x.lo is not None, x.hi is not None) for x in rows} == {("phase", True, False),
                                                                             ("gain", True, False)}
     ph = next(x for x in rows if x.kind == "phase")

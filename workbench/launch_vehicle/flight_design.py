@@ -88,7 +88,8 @@ class Row:
     band_hz: tuple[float, float] = (math.nan, math.nan)
     weight: float = 0.0
     rationale: str = ""
-    source: str = ""            # base, eq9, gain_stab, rigid, cut
+    source: str = ""            # base, eq9, gain_stab, rigid, cut, dispersed
+    criterion: str = ""         # the margin a cut or dispersed row is for (e.g. "rigid_gain_margin")
 
     def as_dict(self, shift_db: float = 0.0) -> dict:
         if self.kind == "phase":
@@ -522,12 +523,13 @@ def design_for_flight(vehicle: Vehicle, times=None, *, base: Requirements | None
             if box.phase_sign:
                 b = p0 + box.phase_deg
                 lo, hi = (b, None) if box.phase_sign > 0 else (None, b)
-                group.append(Row("phase", lo, hi, frequency_hz=f_m, source="cut",
+                group.append(Row("phase", lo, hi, frequency_hz=f_m, source="cut", criterion=key,
                                  rationale=f"{why}: phase {'>=' if lo is not None else '<='} {b:.1f} deg"))
             if box.gain_sign:
                 g = g0 + box.gain_db
                 lo, hi = (g, None) if box.gain_sign > 0 else (None, g)
                 group.append(Row("gain", lo, hi, band_hz=(f_m / 1.05, f_m * 1.05), source="cut",
+                                 criterion=key,
                                  rationale=f"{why}: gain {'>=' if lo is not None else '<='} {g:.2f} dB"))
             if group:
                 groups.append(group)

@@ -394,12 +394,13 @@ def robust_rows(reach, filt: Filter, row_type, cut: int = 0) -> list:
         if r.rule_phase_deg:
             b = p0 + r.rule_phase_deg
             lo, hi = (b, None) if r.rule_phase_deg > 0 else (None, b)
-            out.append(row_type("phase", lo, hi, frequency_hz=f_m, source="dispersed",
+            out.append(row_type("phase", lo, hi, frequency_hz=f_m, source="dispersed", criterion=r.criterion,
                                 rationale=f"{why}: phase {'>=' if lo is not None else '<='} {b:.1f} deg"))
         if r.rule_gain_db:
             g = g0 + r.rule_gain_db
             lo, hi = (g, None) if r.rule_gain_db > 0 else (None, g)
             out.append(row_type("gain", lo, hi, band_hz=(lo_f / 1.03, hi_f * 1.03), source="dispersed",
+                                criterion=r.criterion,
                                 rationale=f"{why}: gain {'>=' if lo is not None else '<='} {g:.2f} dB"))
     return out
 

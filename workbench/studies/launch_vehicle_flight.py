@@ -277,14 +277,8 @@ def reach_text(fd: FlightDesign) -> str:
 
 
 def dispersed_row_criteria(fd: FlightDesign) -> list[str]:
-    """The criteria the design loop cut dispersed rows for (from the rows' rationale)."""
-    out = []
-    for r in fd.rows:
-        if r.source == "dispersed":
-            name = r.rationale.split(": ", 1)[1].split()[1]
-            if name not in out:
-                out.append(name)
-    return out
+    """The criteria the design loop cut dispersed rows for."""
+    return list(dict.fromkeys(r.criterion for r in fd.rows if r.source == "dispersed"))
 
 
 def _designed_to(fd: FlightDesign) -> str:
