@@ -266,6 +266,12 @@ def _internal_peak(ratio: np.ndarray, arrangement: Arrangement) -> float:
     return worst
 
 
+@functools.lru_cache(maxsize=32)
+def _arrangement_list(k: int, per_section: int, limit: int) -> tuple[Arrangement, ...]:
+    """The first ``limit`` of :func:`_arrangements` (they depend on the counts only: cached)."""
+    return tuple(itertools.islice(_arrangements(k, per_section), limit))
+
+
 def _arrangements(k: int, per_section: int):
     """Every pairing (zero pair -> pole pair), grouping into sections of ``per_section``
     pairs (the last may hold fewer), and section order."""
@@ -294,12 +300,8 @@ def arrange(zero_upper, pole_upper, gain: float, sample_time_s: float, pairs_per
     k = len(zero_upper)
     if k == 0:
         raise ValidationError("arrange: no pairs")
-    cands = []
     ratio = _pair_responses(zero_upper, pole_upper)
-    for n, arr in enumerate(_arrangements(k, pairs_per_section)):
-        if n >= max_candidates:
-            break
-        cands.append((_internal_peak(ratio, arr), arr))
+    cands = [(_internal_peak(ratio, arr), arr) for arr in _arrangement_list(k, pairs_per_section, max_candidates)]
     cands.sort(key=lambda c: c[0])
     best = None
     for peak, arr in cands[:score_top]:
