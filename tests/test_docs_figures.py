@@ -70,8 +70,9 @@ ANY_MARKER = re.compile(r"<!--\s*(lv|lv-margin|lv-plant|lv2|lv2-peak|notch|sct-u
 SOURCES = ("lv", "lv-margin", "lv-plant", "lv2", "lv2-peak", "notch", "sct-unfiltered", "sct-cross", "disk")
 # documents that quote run figures, and at least how many each must carry (so a lost
 # marker, or a document that stopped being scanned, fails instead of passing vacuously)
-EXPECTED = {"README.md": 3, "docs/studies.md": 4, "docs/notch.md": 30, "docs/sct.md": 3, "docs/launch_vehicle.md": 2,
-            "docs/disk_margins.md": 12, "docs/launch_vehicle_second.md": 8}
+EXPECTED = {"README.md": 6, "docs/studies.md": 4, "docs/notch.md": 30, "docs/sct.md": 3, "docs/launch_vehicle.md": 2,
+            "docs/disk_margins.md": 12, "docs/launch_vehicle_second.md": 8,
+            "docs/launch_vehicle_flight.md": 11}
 
 
 def _documents() -> list[Path]:
@@ -287,7 +288,8 @@ def test_the_launch_vehicle_study_statements(launch_vehicle_study_run):
     assert fl.verification.passed and len(fl.verification.times) >= 20
     assert all(t.closed_loop_stable for t in fl.verification.times)
     for t, by_filter in res["filtered"].items():
-        assert by_filter["whole-flight filter"].passed and by_filter["whole-flight filter"].closed_loop_stable, t
+        flown = by_filter[res["flight_name"]]          # the whole-flight filter, or the scheduled set
+        assert flown.passed and flown.closed_loop_stable, t
     # "no dispersed case has an unstable closed loop"
     rows = {r.name: r for r in report.summary}
     for t in res["dispersions"]:

@@ -23,6 +23,7 @@ RESULT_TYPES = (
     "workbench.core.disk_result:DiskMarginResult",
     "workbench.launch_vehicle.campaign:CampaignResult",
     "workbench.launch_vehicle.flight_requirements:VehicleVerification",
+    "workbench.launch_vehicle.flight_schedule:FilterSchedule",
 )
 OLD_NAMES = ("table_text", "summary", "to_json", "write_files", "write_csv", "save_json", "save_csv", "feasible")
 

@@ -140,7 +140,19 @@ def test_shipped_study_reach_is_of_the_study_dispersion(launch_vehicle_study_run
     res = outcome.results
     fd = res["flight"]
     assert fd.passed and set(fd.dispersed) == set(res["dispersions"])
+    from workbench.launch_vehicle.vehicle import read_vehicle
+    from workbench.studies.common import read_study
+    sch = res["schedule"]
+    vehicle = read_vehicle(read_study(ROOT / "models" / "studies" / "launch_vehicle_seed000.toml").settings.vehicle)
     for t, (reach, skipped) in fd.dispersed.items():
+        seg = None if sch is None else sch.segments[sch.index_at(vehicle.times[t].flight_time_s)]
+        if seg is not None and seg.source == "segment design":
+            # this time flew the schedule's segment filter: the whole-flight filter's fractions are the
+            # schedule judge's (the same cases, the true loop)
+            whole = {c: 100 * 0.99 - v for (k, c), v in seg.short_whole.items() if k == t}
+            for r in reach:
+                assert math.isclose(100 * r.fraction_now, whole[r.criterion], abs_tol=0.1), (t, r.criterion)
+            continue
         acc = {a["criterion"]: a for a in acceptance(res["dispersions"][t], 0.99)}
         short = {k for k, a in acc.items() if not a["passed"] and k not in ("delay_margin", "closed loop stable")}
         assert short <= {r.criterion for r in reach} | set(skipped), t

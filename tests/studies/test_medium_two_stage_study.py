@@ -47,9 +47,11 @@ def test_the_second_study_reads_with_the_same_flight_keys():
     assert s.flight_times == ("liftoff", "max_q", "meco") and s.dispersion_cases == 1000
     ours = tomllib.loads(STUDY.read_text(encoding="utf-8"))["flight"]
     seed = tomllib.loads(SEED_STUDY.read_text(encoding="utf-8"))["flight"]
-    assert set(ours) == set(seed)
+    # switch times are times of each vehicle's own flight: the seed study states one, this one none
+    # (a switch at 29 s was tried: no segment design was better, docs/launch_vehicle_second.md)
+    assert set(ours) == set(seed) - {"switch_times_s"}
     assert {k: v for k, v in ours.items() if k != "drop_phase_rows"} == \
-        {k: v for k, v in seed.items() if k != "drop_phase_rows"}
+        {k: v for k, v in seed.items() if k not in ("drop_phase_rows", "switch_times_s")}
 
 
 def test_the_vehicle_series_follow_the_rules_of_its_header():

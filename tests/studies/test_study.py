@@ -469,8 +469,59 @@ def test_launch_vehicle_study_end_to_end(tmp_path, launch_vehicle_study_run):
     assert fl.passed and len(fl.verification.times) >= 20, fl.verification.table()
     assert all(t.closed_loop_stable for t in fl.verification.times)
     for t in read_study(LV).settings.flight_times:
-        assert res["filtered"][t]["whole-flight filter"].passed, t
+        assert res["filtered"][t][res["flight_name"]].passed, t
+    _check_schedule(res, report)
     _check_rendered_report(outcome, out, tmp_path)
+
+
+def _check_schedule(res, report):
+    """Issue 19's scheduled set in the shipped study (switch at 36 s): every filter passes at its
+    segment's times and switch times; each time flies its segment's filter (margins recomputed here);
+    the judge's fractions are those of the study's own dispersion; the rule's verdict follows."""
+    from workbench.launch_vehicle.autopilot import PDAutopilot
+    from workbench.launch_vehicle.dispersions import acceptance, vehicle_margins
+    from workbench.launch_vehicle.flight_schedule import shortfalls
+    from workbench.launch_vehicle.vehicle import read_vehicle
+
+    sch = res["schedule"]
+    s = read_study(LV).settings
+    assert sch is not None and sch.switch_times_s == s.flight.switch_times_s
+    assert res["flight_name"] == ("scheduled filter set" if sch.adopted else "whole-flight filter")
+    for k, seg in enumerate(sch.segments):
+        at = {v.flight_time_s for v in seg.verification.times if v.time_label.startswith("switch ")}
+        assert at == {x for x in (seg.start_s, seg.stop_s) if np.isfinite(x)}, (k, at)
+        assert seg.verification.passed and all(v.closed_loop_stable for v in seg.verification.times), k
+        if seg.source == "segment design":
+            assert seg.short_own is not None and len(seg.short_own) <= len(seg.short_whole)
+    vehicle = read_vehicle(s.vehicle)
+    for t in s.flight_times:
+        ft = vehicle.times[t]
+        ap = dataclasses.replace(PDAutopilot.from_flight_time(ft), rate_filter=sch.filter_at(ft.flight_time_s))
+        mine = vehicle_margins(ft, ap)[0]
+        shown = res["filtered"][t][res["flight_name"]]
+        for key in ("aero_gain_margin", "rigid_gain_margin", "rigid_phase_margin"):
+            assert mine.margins[key]["value"] == pytest.approx(shown.margins[key]["value"], rel=1e-9), (t, key)
+    for seg in sch.segments:
+        labels = [t for t in res["dispersions"] if seg.start_s <= vehicle.times[t].flight_time_s < seg.stop_s]
+        if seg.source != "segment design" or not labels:
+            continue
+        acc = {t: {a["criterion"]: a["fraction"] for a in acceptance(res["dispersions"][t], 0.99)} for t in labels}
+        assert shortfalls(acc, s.flight.acceptance_fraction).keys() == seg.short_own.keys()
+        for key, v in shortfalls(acc, s.flight.acceptance_fraction).items():
+            assert v == pytest.approx(seg.short_own[key], abs=1e-9), key
+    # what docs/launch_vehicle_flight.md says of the shipped run: the liftoff segment flies its own design,
+    # bending_2 at liftoff is worse with it, the segment from 36 s keeps the whole-flight filter because
+    # its own design does not pass
+    first, rest = sch.segments
+    assert sch.adopted and first.source == "segment design" and rest.source == "whole-flight filter"
+    key = ("liftoff", "bending_2")
+    assert first.short_own[key] > first.short_whole[key] and "worse with it: bending_2 at liftoff" in first.reason
+    assert ("liftoff", "bending_1") in first.short_whole and ("liftoff", "bending_1") not in first.short_own
+    assert rest.design is not None and not rest.design.passed and rest.reason.endswith("nominal margins fail")
+    rows = {r.name: r for r in report.summary}
+    for k, seg in enumerate(sch.segments):
+        row = rows[f"filter schedule, segment {k} ({seg.span}): flight times passing"]
+        assert row.passed and row.value == len(seg.verification.times)
 
 
 @pytest.mark.slow

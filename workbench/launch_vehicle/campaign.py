@@ -311,7 +311,9 @@ def run_campaign(vehicle, times_s, cases: int, out, *, seed: int = 0, spec: Disp
     spec : DispersionSpec, optional
         The dispersion ranges (default :class:`DispersionSpec`).
     attitude_filter, rate_filter : Filter, optional
-        Filters put on the autopilot's paths (replace the file's).
+        Filters put on the autopilot's paths (replace the file's); ``rate_filter`` may also be a
+        schedule, an object with ``filter_at(t_s)``
+        (:class:`~workbench.launch_vehicle.flight_schedule.FilterSchedule`): each time flies its own.
     autopilot_changes : dict, optional
         Other :meth:`PDAutopilot.from_flight_time` changes (``sample_time_s=0`` analog, ``delay_s``).
     workers : int, optional
@@ -349,10 +351,12 @@ def run_campaign(vehicle, times_s, cases: int, out, *, seed: int = 0, spec: Disp
     changes = dict(autopilot_changes or {})
     if attitude_filter is not None:
         changes["attitude_filter"] = attitude_filter
-    if rate_filter is not None:
+    rate_at = getattr(rate_filter, "filter_at", None)       # a schedule: each time its segment's filter
+    if rate_filter is not None and rate_at is None:
         changes["rate_filter"] = rate_filter
     fts = [veh.at(t) for t in times_s]
-    aps = [PDAutopilot.from_flight_time(ft, **changes) for ft in fts]
+    aps = [PDAutopilot.from_flight_time(ft, **({**changes, "rate_filter": rate_at(t)} if rate_at else changes))
+           for ft, t in zip(fts, times_s, strict=True)]
     crits = [Criteria.from_mapping(ft.criteria, str(vehicle_path), "criteria") for ft in fts]
     grid = {"points_per_decade": points_per_decade, "points_per_mode": points_per_mode}
     key = _key(vehicle_path, aps, crits[0], spec, seed, grid)

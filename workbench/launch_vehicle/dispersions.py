@@ -37,7 +37,7 @@ from workbench.launch_vehicle.verdict import Verdict, judge
 
 __all__ = ["MARGINAL_RATE_PER_S", "StabilityCheck", "analyze_loop", "vehicle_margins", "DispersionSpec",
            "DispersionSet", "sample_dispersions", "case_factors", "dispersion_from_factors", "DispersionResult",
-           "run_dispersion"]
+           "run_dispersion", "acceptance"]
 
 
 MARGINAL_RATE_PER_S = 1e-4
@@ -465,3 +465,25 @@ def run_dispersion(ft: FlightTime, spec: DispersionSpec | None = None, n: int = 
     loop = open_loop(ft, ap, cs.params, Kp=cs.Kp, Kd=cs.Kd, delay_s=cs.delay_s)
     bm, st, _, _ = analyze_loop(loop, crit, **grid)
     return DispersionResult(bm, st, cs, {"vehicle": ft.vehicle_name, "flight_time": ft.name, "seed": seed})
+
+
+def acceptance(disp: DispersionResult, fraction: float) -> list[dict]:
+    """Per criterion of the verdict (and the closed loop): the fraction of dispersed cases that
+    meet it, the worst case, and whether ``fraction`` of the cases meet it (the closed loop:
+    none unstable)."""
+    v, st = disp.verdict, disp.stability
+    slack = disp.margins.margin_slack()
+    n = disp.cases.n
+    out = []
+    for r, name in enumerate(v.rows):
+        ok = v.row_pass[:, r]
+        s = slack.get(name)
+        worst = int(np.argmin(s)) if s is not None else int(np.argmin(ok))
+        out.append({"criterion": name, "fraction": float(np.mean(ok)), "failed": int(n - ok.sum()),
+                    "worst_case": worst, "worst_slack": float(s[worst]) if s is not None else None,
+                    "required_fraction": fraction, "passed": bool(np.mean(ok) >= fraction)})
+    bad = int(np.sum(~st.stable))
+    out.append({"criterion": "closed loop stable", "fraction": 1 - bad / n, "failed": bad,
+                "worst_case": int(np.argmax(st.max_pole)), "worst_slack": None, "required_fraction": 1.0,
+                "passed": bad == 0})
+    return out

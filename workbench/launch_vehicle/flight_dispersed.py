@@ -37,6 +37,7 @@ Rows from several criteria at once need not be jointly feasible: each criterion 
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from dataclasses import dataclass
@@ -46,7 +47,7 @@ import numpy as np
 from workbench.core.filters import Filter
 from workbench.launch_vehicle import _loop_kernels as loop_kernels
 from workbench.launch_vehicle.autopilot import PDAutopilot
-from workbench.launch_vehicle.dispersions import DispersionSet
+from workbench.launch_vehicle.dispersions import DispersionSet, acceptance, run_dispersion
 from workbench.launch_vehicle.loop import open_loop
 from workbench.launch_vehicle.margins import BatchMargins, Criteria, ModeSet, compute_margins
 from workbench.launch_vehicle.rate_path import _gain_filter
@@ -443,11 +444,34 @@ class DispersedCheck:
         self.gains = np.linspace(-gain_db, gain_db, 5)
         self.phases = np.linspace(-phase_deg, phase_deg, 5)
         self.row_criteria, self.row_type = tuple(row_criteria), row_type
+        self.inputs = dict(times)
+        self.flight_time_s = {label: float(v[0].flight_time_s) for label, v in times.items()}
         self.paths = {}
         self.skip = {}
         for label, (ft, ap, crit, cases) in times.items():
             self.paths[label] = dispersed_rate_path(ft, ap, crit, cases)
             self.skip[label] = attitude_decided(ft, ap, crit, damping_lo)
+
+    def only(self, labels) -> DispersedCheck:
+        """The same check restricted to the flight times ``labels`` (nothing recomputed)."""
+        out = copy.copy(self)
+        keep = list(labels)
+        out.inputs = {k: self.inputs[k] for k in keep}
+        out.flight_time_s = {k: self.flight_time_s[k] for k in keep}
+        out.paths = {k: self.paths[k] for k in keep}
+        out.skip = {k: self.skip[k] for k in keep}
+        return out
+
+    def acceptance(self, filt: Filter, labels=None) -> dict:
+        """``{time: {criterion: fraction of the cases meeting it}}`` with ``filt`` on the rate path, on
+        the true filtered loop of every case (:func:`~workbench.launch_vehicle.dispersions.run_dispersion`,
+        the study's judge), the closed loop under ``"closed loop stable"``."""
+        out = {}
+        for label in (self.inputs if labels is None else labels):
+            ft, ap, crit, cases = self.inputs[label]
+            disp = run_dispersion(ft, autopilot=dataclasses.replace(ap, rate_filter=filt), criteria=crit, cases=cases)
+            out[label] = {a["criterion"]: a["fraction"] for a in acceptance(disp, self.fraction)}
+        return out
 
     def __call__(self, filt: Filter, round_index: int = 0) -> tuple[dict, list, int]:
         info = {}

@@ -385,7 +385,10 @@ def _launch_vehicle(doc: _Table, path: Path) -> LaunchVehicleSettings:
     modes = tuple(dict.fromkeys([f"slosh_{m.name}" for ft in vehicle.times.values() for m in ft.slosh]
                                 + [m.name for ft in vehicle.times.values() for m in ft.bending]))
     flight = (parse_flight(doc.sub("flight"), len(base.phase), MAX_DESIGN_ORDER, MAX_DESIGN_STARTS,
-                           vehicle.trajectory is not None, modes) if doc.has("flight") else None)
+                           vehicle.trajectory is not None, modes,
+                           None if vehicle.trajectory is None
+                           else (vehicle.trajectory.start_s, vehicle.trajectory.stop_s))
+              if doc.has("flight") else None)
     if margins_filter == "flight" and flight is None:
         raise dt.error("margins_filter", "\"flight\" needs a [flight] table")
 
@@ -406,6 +409,11 @@ def _launch_vehicle(doc: _Table, path: Path) -> LaunchVehicleSettings:
         spec["delay_choices_s"] = st.numbers("delay_choices_s", lo=0.0)
     st.finish()
 
+    if flight is not None and flight.switch_times_s and not (
+            margins_filter == "flight" and d_times and flight.reach_gain_db > 0 and flight.reach_phase_deg > 0):
+        raise InputFileError(path, "flight.switch_times_s", "a filter schedule is judged on the dispersed cases: it "
+                             "needs design.margins_filter = \"flight\", [dispersion] flight_times and the reach scan "
+                             "(reach_gain_db and reach_phase_deg > 0)")
     criteria = None
     if doc.has("criteria"):
         raw = doc.raw("criteria")

@@ -13,7 +13,9 @@ constant changes of the flown filter's response scanned over the dispersed cases
 that misses the acceptance rule, five steps each: what one rate filter can reach,
 :mod:`workbench.launch_vehicle.flight_dispersed`; default 2 dB, 20 deg; 0 turns the scan off),
 ``dispersed_rows`` (criteria whose least change meeting the rule, where it can alone, becomes rows of
-the design after every round: a dispersed requirement; default none).
+the design after every round: a dispersed requirement; default none), ``switch_times_s`` (flight
+times, s, strictly increasing, inside the trajectory, at which a scheduled set may switch filters:
+:func:`workbench.launch_vehicle.flight_schedule.design_schedule`; default none, one filter).
 See :mod:`workbench.launch_vehicle.flight_design`.
 """
 
@@ -41,14 +43,16 @@ class FlightSettings:
     reach_gain_db: float = 2.0
     reach_phase_deg: float = 20.0
     dispersed_rows: tuple[str, ...] = ()
+    switch_times_s: tuple[float, ...] = ()
 
 
 def parse_flight(t, n_base_phase: int, max_order: int, max_starts: int, trajectory: bool = True,
-                 modes: tuple[str, ...] | None = None) -> FlightSettings:
+                 modes: tuple[str, ...] | None = None, span_s: tuple[float, float] | None = None) -> FlightSettings:
     """``[flight]`` from a study table ``t`` (the study reader's checked table: ``integer``,
     ``number``, ``numbers``, ``indices``, ``has``, ``error``, ``finish``); ``modes``: the vehicle's
     slosh and bending mode names (a ``dispersed_rows`` entry must be one of them or a rigid-body
-    criterion; None: any ``slosh_*`` or ``bending_*`` name)."""
+    criterion; None: any ``slosh_*`` or ``bending_*`` name); ``span_s``: the trajectory's first and last
+    time, s (switch times must lie strictly inside)."""
     times = t.integer("times", 20, lo=1, hi=200)
     orders = tuple(int(o) for o in t.numbers("orders", (8.0, 10.0, 12.0), lo=2.0))
     for o in orders:
@@ -82,6 +86,16 @@ def parse_flight(t, n_base_phase: int, max_order: int, max_starts: int, trajecto
                           f"or one of its modes: {', '.join(modes)})")
     if d_rows and not (reach_g > 0 and reach_p > 0):
         raise t.error("dispersed_rows", "needs the reach scan (reach_gain_db and reach_phase_deg > 0)")
+    switch = () if t.raw("switch_times_s", None) == [] else t.numbers("switch_times_s", ())
+    if switch:
+        if not trajectory:
+            raise t.error("switch_times_s", "a filter schedule needs a trajectory vehicle file "
+                          "(docs/formats/vehicle-trajectory.md)")
+        if any(b <= a for a, b in zip(switch[:-1], switch[1:], strict=True)):
+            raise t.error("switch_times_s", f"must increase strictly, got {list(switch)}")
+        if span_s is not None and not all(span_s[0] < x < span_s[1] for x in switch):
+            raise t.error("switch_times_s", f"every switch time must lie inside the trajectory, "
+                          f"{span_s[0]:g} to {span_s[1]:g} s, got {list(switch)}")
     t.finish()
     return FlightSettings(times, orders, starts, rounds, gain, need_db, need_deg, drop, frac, campaign, reach_g,
-                          reach_p, tuple(d_rows))
+                          reach_p, tuple(d_rows), tuple(float(x) for x in switch))

@@ -60,7 +60,7 @@ from workbench.report import (
     summary_rows,
 )
 from workbench.studies.common import StudyOutcome, display_path
-from workbench.studies.findings import COLOUR_NOTE, Explanation, findings_blocks
+from workbench.studies.findings import COLOUR_NOTE, findings_blocks
 from workbench.studies.launch_vehicle_flight import (
     acceptance,
     acceptance_rows,
@@ -71,11 +71,11 @@ from workbench.studies.launch_vehicle_flight import (
     run_flight,
     verification_rows,
 )
+from workbench.studies.launch_vehicle_rows import MARGIN_LABEL, dispersion_rows, explanations, finite, margin_rows
+from workbench.studies.launch_vehicle_schedule import schedule_note, schedule_rows, schedule_section
 
 __all__ = ["run_launch_vehicle_study", "derived_requirements", "margin_rows", "dispersion_rows", "Eq9Target"]
 
-_MARGIN_LABEL = {"aero_gain_margin": "aero gain margin", "rigid_gain_margin": "rigid gain margin",
-                 "rigid_phase_margin": "rigid phase margin", "delay_margin": "delay margin"}
 _NICHOLS_CASES = 40        # dispersed loops drawn on the Nichols chart (all cases are analysed)
 
 
@@ -142,68 +142,6 @@ def derived_requirements(base, targets: list[Eq9Target], tolerance_deg: float, r
     if base.design:
         doc["design"] = dict(base.design)
     return parse_requirements(doc, source)
-
-
-def _finite(x) -> float:
-    return math.inf if x is None else float(x)
-
-
-def margin_rows(result, prefix: str) -> list[SummaryRow]:
-    """Summary rows of one :class:`~workbench.launch_vehicle.result.MarginResult`: each classified margin,
-    each mode, and the closed-loop verdict (unstable poles from the eigenvalues)."""
-    rows = []
-    for key, m in result.margins.items():
-        v = _finite(m["value"])
-        where = "no such crossing (unlimited)" if m["frequency_hz"] is None else f"{m['frequency_hz']:.4g} Hz"
-        rows.append(SummaryRow(f"{prefix}{_MARGIN_LABEL.get(key, key)}", v, m["unit"], float(m["required"]),
-                               v - float(m["required"]), ">=", where, bool(m["passed"]),
-                               digits=3 if m["unit"] == "s" else 2))
-    for m in result.modes:
-        v = _finite(m["margin"])
-        rows.append(SummaryRow(f"{prefix}{m['name']} margin", v, m["unit"], float(m["required"]),
-                               v - float(m["required"]), ">=",
-                               f"peak {m['peak_gain_db']:.2f} dB at {m['peak_frequency_hz']:.4g} Hz",
-                               bool(m["passed"]), f"{m['stabilization']}-stabilized"))
-    st = result.stability
-    z = int(st.get("closed_loop_unstable_poles", 0))
-    rows.append(SummaryRow(f"{prefix}closed-loop unstable poles", float(z), "poles", 0.0, float(-z), "<=",
-                           f"Nyquist P = {st.get('open_loop_unstable_poles')}, ccw W = "
-                           f"{st.get('nyquist_encirclements_ccw')}, Z = {st.get('nyquist_unstable_poles')}",
-                           z == 0, "eigenvalues of the sampled-data closed loop", digits=0))
-    return rows
-
-
-def dispersion_rows(disp: DispersionResult, prefix: str) -> list[SummaryRow]:
-    """The worst dispersed case of every margin (value, requirement, which case) and the
-    number of closed-loop unstable cases."""
-    bm, crit = disp.margins, disp.margins.criteria
-    rows = []
-    scalar = {"aero_gain_margin": (bm.aero_gain_margin_db, "dB", crit.aero_gain_margin_db),
-              "rigid_gain_margin": (bm.rigid_gain_margin_db, "dB", crit.rigid_gain_margin_db),
-              "rigid_phase_margin": (bm.rigid_phase_margin_deg, "deg", crit.rigid_phase_margin_deg),
-              "delay_margin": (bm.delay_margin_s, "s", crit.delay_margin_s)}
-    for key, (vals, unit, req) in scalar.items():
-        i = int(np.argmin(vals - req))
-        rows.append(SummaryRow(f"{prefix}worst {_MARGIN_LABEL[key]}", float(vals[i]), unit, float(req),
-                               float(vals[i] - req), ">=", f"case {i} of {disp.cases.n}", None,
-                               f"nominal {float(vals[0]):.4g} {unit}", digits=3 if unit == "s" else 2))
-    slack = bm.mode_margin()
-    greq, preq = bm.mode_required()
-    for k, name in enumerate(bm.modes.names):
-        i = int(np.argmin(slack[:, k]))
-        phase_stab = bool(bm.mode_phase_stabilized[i, k])
-        value = float(bm.mode_phase_margin_deg[i, k] if phase_stab else -bm.mode_peak_gain_db[i, k])
-        req = float(preq[k] if phase_stab else greq[k])
-        rows.append(SummaryRow(f"{prefix}worst {name} margin", value, "deg" if phase_stab else "dB", req,
-                               float(slack[i, k]), ">=", f"case {i} of {disp.cases.n}", None,
-                               f"{'phase' if phase_stab else 'gain'}-stabilized in that case"))
-    st = disp.stability
-    bad = int(np.sum(~st.stable))
-    rows.append(SummaryRow(f"{prefix}closed-loop unstable cases", float(bad), "cases", 0.0, float(-bad), "<=",
-                           f"of {disp.cases.n}", bad == 0,
-                           f"Nyquist/eigenvalue disagreements: {int(np.sum(st.disagree))}, "
-                           f"marginal cases: {int(np.sum(st.marginal))}", digits=0))
-    return rows
 
 
 def _dispersion(ft, spec: DispersionSpec, n: int, seed: int, ap: PDAutopilot, crit: Criteria):
@@ -288,10 +226,10 @@ def _margin_tables(results: dict, label: str) -> list[Table]:
             mode_names = [x["name"] for x in res.modes]
             poles = by["closed-loop unstable poles"]
             rigid.append((t, filt_name, Check(poles, "stable" if poles.passed else "UNSTABLE"),
-                          *[Check(by[_MARGIN_LABEL[k]]) for k in ("aero_gain_margin", "rigid_gain_margin",
+                          *[Check(by[MARGIN_LABEL[k]]) for k in ("aero_gain_margin", "rigid_gain_margin",
                                                                    "rigid_phase_margin", "delay_margin")]))
             modes.append((t, filt_name, *[Check(by[f"{x['name']} margin"],
-                                               f"{_finite(x['margin']):.1f} {x['unit']}") for x in res.modes]))
+                                               f"{finite(x['margin']):.1f} {x['unit']}") for x in res.modes]))
     mark = "\u2717 and dark: below its requirement, the same verdict as the summary"
     return [Table(("flight time", "rate filter", "closed loop", "aero GM, dB", "rigid GM, dB", "rigid PM, deg",
                    "delay margin, s"), rigid,
@@ -333,12 +271,21 @@ def run_launch_vehicle_study(study, progress):
             designs[key] = design_filter(req, s.order, s.starts, seed, s.workers)
             bar.advance()
     names = {"eq9": "Eq. 9 filter", "table1": "Table 1 filter"}
-    flight = run_flight(study, s, vehicle, table1, progress) if s.flight is not None else None
+    flight, schedule = run_flight(study, s, vehicle, table1, progress) if s.flight is not None else (None, None)
+    flown = schedule if schedule is not None and schedule.adopted else None     # a filter per segment
     if flight is not None:          # one filter for the whole flight (issue 19)
         designs["flight"], names["flight"] = flown_design(flight), "whole-flight filter"
     for key, res in designs.items():
         res.filter = res.filter.with_name(f"{names[key]} ({study.name})", res.filter.metadata)
     chosen = designs[s.margins_filter].filter
+    cols = {**names, **({"flight": "scheduled filter set"} if flown else {})}     # the loops flown, by filter
+    segment_designs = {f"segment_{k}": flown_design(seg.design) for k, seg in enumerate(flown.segments)
+                       if seg.source == "segment design" and seg.design is not None} if flown else {}
+    names.update({key: f"Segment {key.split('_')[1]} filter ({flown.segments[int(key.split('_')[1])].span})"
+                  for key in segment_designs if flown})
+
+    def filter_at(key, t):          # the filter flown at flight time t
+        return flown.filter_at(times[t].flight_time_s) if key == "flight" and flown else designs[key].filter
 
     # 5: margins with each filter, and dispersions with the chosen one
     filtered = {t: {} for t in s.flight_times}
@@ -346,15 +293,15 @@ def run_launch_vehicle_study(study, progress):
         for t in s.flight_times:
             filtered[t]["none"] = unfiltered[t]
             for key in designs:
-                ap = dataclasses.replace(base_ap[t], rate_filter=designs[key].filter)
-                filtered[t][names[key]] = vehicle_margins(times[t], ap, crit[t])
+                ap = dataclasses.replace(base_ap[t], rate_filter=filter_at(key, t))
+                filtered[t][cols[key]] = vehicle_margins(times[t], ap, crit[t])
                 bar.advance()
     spec = DispersionSpec(**s.dispersion)
     dispersions = {}
     with progress.bar(f"launch vehicle: dispersions ({s.dispersion_cases} cases)",
                       len(s.dispersion_flight_times)) as bar:
         for t in s.dispersion_flight_times:
-            ap = dataclasses.replace(base_ap[t], rate_filter=chosen)
+            ap = dataclasses.replace(base_ap[t], rate_filter=filter_at(s.margins_filter, t))
             dispersions[t] = _dispersion(times[t], spec, s.dispersion_cases, seed, ap, crit[t])
             bar.advance()
 
@@ -364,120 +311,40 @@ def run_launch_vehicle_study(study, progress):
     summary += word_length_summary_rows(designs["eq9"], "Eq. 9 filter: ")
     summary += summary_rows(designs["table1"].report, prefix="Table 1 filter: ")
     summary += word_length_summary_rows(designs["table1"], "Table 1 filter: ")
-    chosen_name = names[s.margins_filter]
+    chosen_name = cols[s.margins_filter]
     for t in s.flight_times:
         summary += margin_rows(filtered[t][chosen_name][0], f"{t}, {chosen_name}: ")
     for t, (disp, _, _) in dispersions.items():
         summary += dispersion_rows(disp, f"{t}, dispersed: ")
     acc = {}
     if flight is not None:
-        summary[:0] = list(summary_rows(flight.report, prefix="whole-flight filter: ")) + verification_rows(flight)
+        summary[:0] = (list(summary_rows(flight.report, prefix="whole-flight filter: ")) + verification_rows(flight)
+                       + (schedule_rows(schedule) if schedule is not None else []))
         if s.margins_filter == "flight":
             acc = {t: acceptance(d[0], s.flight.acceptance_fraction) for t, d in dispersions.items()}
             summary += acceptance_rows(acc)
-    campaign = flight_campaign(study, s, flight, spec, progress) if flight and s.margins_filter == "flight" else None
+    campaign = (flight_campaign(study, s, flight, spec, progress, flown)
+                if flight and s.margins_filter == "flight" else None)
     summary += campaign[0] if campaign else []
 
-    report = _report(study, vehicle, s, targets, table1, derived, designs, names, chosen_name, unfiltered,
-                     filtered, dispersions, crit, summary)
+    report = _report(study, vehicle, s, targets, table1, derived, {**designs, **segment_designs}, names, chosen_name,
+                     unfiltered, filtered, dispersions, crit, summary, filter_at)
     if flight is not None:
         spec0 = DispersionSpec(**s.dispersion)
-        extra = attitude_path_text(acc, times, base_ap, crit,
-                                   min(spec0.bending_damping_scale[0], spec0.slosh_damping_scale[0]))
+        extra = " ".join(x for x in (schedule_note(schedule, {t: times[t].flight_time_s for t in acc}),
+                                     attitude_path_text(acc, times, base_ap, crit, min(
+                                         spec0.bending_damping_scale[0], spec0.slosh_damping_scale[0]))) if x)
         report = dataclasses.replace(report, sections=tuple(report.sections) + (
-            flight_section(flight, acc, s.flight.acceptance_fraction, _requirements_table, extra),)
+            flight_section(flight, acc, s.flight.acceptance_fraction, _requirements_table, extra,
+                           "the scheduled filter set" if flown else "the whole-flight filter"),)
+            + ((schedule_section(schedule, flight),) if schedule is not None else ())
             + ((campaign[1],) if campaign else ()))
     return StudyOutcome(report, {"targets": targets, "derived_requirements": derived, "designs": designs,
                                  "unfiltered": {t: v[0] for t, v in unfiltered.items()},
                                  "filtered": {t: {k: v[0] for k, v in d.items()} for t, d in filtered.items()},
                                  "dispersions": {t: v[0] for t, v in dispersions.items()},
-                                 "chosen_filter": chosen, "flight": flight})
-
-
-_GOVERNS = {
-    "aero gain margin": "the autopilot gains K_p, K_d and the aerodynamic normal-force slope at {t} ({vf}); "
-                        "the low-frequency crossing they set",
-    "rigid gain margin": "K_p, K_d at {t} ({vf}), the loop delay and the rate filter's gain near the crossing",
-    "rigid phase margin": "K_d / K_p at {t} ({vf}), the loop delay and the rate filter's phase lag at the crossover",
-    "delay margin": "the crossover frequency and phase margin at {t} ({vf}): K_p, K_d, the rate filter's lag",
-    "closed-loop unstable poles": "every margin of {t}: the modes and gains of {vf} and the rate filter",
-}
-
-
-def _explanations(vehicle, s, designs, names, chosen_name, filtered, dispersions) -> dict:
-    """Why each summary row is what it is and which input governs it (for the findings)."""
-    vf = f"`{s.vehicle.name}`"
-    out = {}
-    source = {"table1": f"`{s.table1.name}`",
-              "eq9": f"the derived set (`{s.table1.name}` with the study's `requirements.eq9` rows)"}
-    for key, res in designs.items():
-        for r in res.report.rows:
-            rat = f" ({r.rationale})" if r.rationale else ""
-            out[f"{names[key]}: {r.label} {r.bound_kind}"] = Explanation(
-                why=f"the {res.order}th-order filter's {r.kind} there is {r.worst:.2f} {r.unit}, the design's "
-                    f"best trade-off at gamma = {res.gamma:+.3f} against the other rows",
-                governs=f"row {r.label}{rat} of {source.get(key, 'the requirement file')}, and the filter order "
-                        "(`design.order`)")
-    chosen = designs[s.margins_filter].filter
-    for t, per in filtered.items():
-        res = per[chosen_name][0]
-        ts = f"{t} (t = {vehicle.times[t].flight_time_s:g} s)"
-        for key, m in res.margins.items():
-            lab = _MARGIN_LABEL.get(key, key)
-            f = m["frequency_hz"]
-            others = "; ".join(f"{'without a bending filter' if k == 'none' else 'with the ' + k} "
-                               f"{_finite(v[0].margins[key]['value']):.4g} {m['unit']}"
-                               for k, v in per.items() if k != chosen_name)
-            why = others
-            if f:
-                h = chosen.response(np.array([f]))[0]
-                why += (f"; the {chosen_name} gives {20 * np.log10(abs(h)):+.2f} dB and "
-                        f"{np.degrees(np.angle(h)):+.1f} deg at {f:.4g} Hz")
-            out[f"{t}, {chosen_name}: {lab}"] = Explanation(
-                f"{ts}, rigid body, at {f:.4g} Hz" if f else ts, why, _GOVERNS.get(lab, "").format(t=t, vf=vf))
-        for m in res.modes:
-            fpk = float(m["peak_frequency_hz"])
-            g = float(20 * np.log10(max(abs(chosen.response(np.array([fpk]))[0]), 1e-300)))
-            out[f"{t}, {chosen_name}: {m['name']} margin"] = Explanation(
-                f"{ts}, mode {m['name']} ({m['frequency_hz']:.4g} Hz, damping {m['damping_ratio']:.4g}), "
-                f"{m['stabilization']}-stabilized",
-                f"the loop peaks at {m['peak_gain_db']:.2f} dB at {fpk:.4g} Hz, where the {chosen_name} gives "
-                f"{g:+.2f} dB" + (f"; {float(m['required']) - _finite(m['margin']):.2f} dB more attenuation there "
-                                  "would meet it" if m["stabilization"] == "gain" and not m["passed"] else ""),
-                f"mode {m['name']} of {t} in {vf} (frequency, damping, gyro slope) and the "
-                f"{chosen_name}'s attenuation at {fpk:.3g} Hz (its requirement rows)")
-        poles = res.stability.get("unstable_poles", [])
-        out[f"{t}, {chosen_name}: closed-loop unstable poles"] = Explanation(
-            ts, ", ".join(str(p) for p in poles[:3]), _GOVERNS["closed-loop unstable poles"].format(t=t, vf=vf))
-    spec = DispersionSpec(**s.dispersion)
-    for t, (disp, _, _) in dispersions.items():
-        bm = disp.margins
-        for r in dispersion_rows(disp, f"{t}, dispersed: "):
-            if not r.where.startswith("case "):
-                continue
-            i = int(r.where.split()[1])
-            fac = disp.case_factors(i)
-            mode = r.name.split("worst ", 1)[1].rsplit(" margin", 1)[0]
-            if mode in bm.modes.names:
-                k = bm.modes.names.index(mode)
-                kind = bm.modes.kinds[k]
-                j = [n for n, kd in zip(bm.modes.names, bm.modes.kinds, strict=True) if kd == kind].index(mode)
-                keys = (("slosh_frequency", "slosh_damping") if kind == "slosh" else
-                        ("bending_frequency", "bending_slope", "bending_damping"))
-                drawn = [f"{kk.split('_', 1)[1]} x{fac[kk][j]:.3f}" for kk in keys]
-                ranges = {"bending_damping": "bending_damping_scale", "slosh_damping": "slosh_damping_scale"}
-                gov = (f"mode {mode} of {t} in {vf} and the dispersion ranges ("
-                       + ", ".join(f"`{ranges.get(kk, kk)}` = {getattr(spec, ranges.get(kk, kk))}" for kk in keys)
-                       + ")")
-            else:
-                drawn = [f"normal-force slope x{fac['normal_force_slope']:.3f}"]
-                gov = (f"the rigid-body loop of {t} in {vf} and the dispersion ranges (`normal_force_slope` = "
-                       f"{spec.normal_force_slope:g}, `gain` = {spec.gain:g})")
-            drawn += [f"K_p x{fac['Kp']:.3f}", f"K_d x{fac['Kd']:.3f}", f"delay +{fac['delay_added_s']:g} s"]
-            out[r.name] = Explanation(f"{t} (t = {vehicle.times[t].flight_time_s:g} s), dispersed case {i} of "
-                                      f"{disp.cases.n} (seed {disp.info.get('seed', '')})",
-                                      f"that case drew {', '.join(drawn)} ({r.detail})", gov)
-    return out
+                                 "chosen_filter": chosen, "flight": flight, "schedule": schedule,
+                                 "flight_name": cols.get("flight")})
 
 
 def _rows_changed(replace, drop) -> str:
@@ -512,7 +379,7 @@ def _loop_on_grid(triple):
 
 
 def _report(study, vehicle, s, targets, table1, derived, designs, names, chosen_name, unfiltered, filtered,
-            dispersions, crit, summary):
+            dispersions, crit, summary, filter_at=None):
     seed = study.seed
     tol = s.eq9_tolerance_deg
     # section 1: the vehicle without a bending filter
@@ -630,7 +497,7 @@ def _report(study, vehicle, s, targets, table1, derived, designs, names, chosen_
               ((study.path, "study"), (s.vehicle, "vehicle"), (s.table1, "requirements (seed 000 Table 1)"))]
     abstract = study.description or ("Seed 000 launch-vehicle study: Eq. 9 bending-filter target, optimal "
                                      "recursive filters, margins at every flight time and over dispersions.")
-    explain = _explanations(vehicle, s, designs, names, chosen_name, filtered, dispersions)
+    explain = explanations(vehicle, s, designs, names, chosen_name, filtered, dispersions, filter_at)
     unstable = [t for t in s.flight_times if not unfiltered[t][0].closed_loop_stable]
     lead = [f"The {chosen_name} is flown (`design.margins_filter`). Without a bending filter the closed loop is "
             + (f"unstable at {', '.join(unstable)}" if unstable else "stable at every flight time")

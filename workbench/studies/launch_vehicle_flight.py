@@ -20,7 +20,7 @@ from workbench.bending_filter.design import FilterDesignResult
 from workbench.core.filters import Filter
 from workbench.core.realization import round_sections
 from workbench.core.requirements import evaluate
-from workbench.launch_vehicle.dispersions import DispersionResult
+from workbench.launch_vehicle.dispersions import acceptance
 from workbench.launch_vehicle.flight_design import FlightDesign, design_for_flight
 from workbench.launch_vehicle.flight_requirements import analysis_times
 from workbench.launch_vehicle.rate_path import rate_path_loop
@@ -32,30 +32,40 @@ __all__ = ["run_flight", "dispersed_check", "flown_design", "verification_rows",
            "flight_campaign"]
 
 
-def run_flight(study, s, vehicle, table1, progress) -> FlightDesign:
+def run_flight(study, s, vehicle, table1, progress):
     """Design the whole-flight filter of study ``study`` (settings ``s``, ``s.flight``) for
     ``vehicle`` on top of ``table1`` and verify it at every analysed time; with the reach scan on
     (``reach_gain_db``, ``reach_phase_deg`` > 0, the flown filter dispersed), check it over the
     study's dispersed cases after every round (:func:`dispersed_check`), cutting rows for the
-    criteria of ``dispersed_rows``."""
+    criteria of ``dispersed_rows``.  With ``switch_times_s`` (and the dispersed cases), the scheduled
+    set too (:func:`~workbench.launch_vehicle.flight_schedule.design_schedule`).  Returns
+    ``(FlightDesign, FilterSchedule or None)``."""
+    from workbench.launch_vehicle.flight_schedule import design_schedule
+
     f = s.flight
     times = analysis_times(vehicle, f.times)
     check = (dispersed_check(study, s, vehicle, table1)
              if f.reach_gain_db > 0 and f.reach_phase_deg > 0 and s.margins_filter == "flight"
              and s.dispersion_cases and s.dispersion_flight_times else None)
+    options = dict(base=table1, drop_base_phase=f.drop_phase_rows, orders=f.orders, starts=f.starts, seed=study.seed,
+                   max_rounds=f.max_rounds, need_db=f.need_db, need_deg=f.need_deg, rate_gain_db=f.rate_gain_db)
     with progress.bar(f"launch vehicle: whole-flight filter ({len(times)} flight times"
                       + (f", {s.dispersion_cases} dispersed cases at {len(s.dispersion_flight_times)}" if check else "")
                       + ")", f.max_rounds) as bar:
         def say(msg):
             bar.advance()
-        fd = design_for_flight(vehicle, times, base=table1, drop_base_phase=f.drop_phase_rows, orders=f.orders,
-                               starts=f.starts, seed=study.seed, max_rounds=f.max_rounds, need_db=f.need_db,
-                               need_deg=f.need_deg, rate_gain_db=f.rate_gain_db,
-                               name=f"Whole-flight filter ({study.name})", progress=say,
+        fd = design_for_flight(vehicle, times, **options, name=f"Whole-flight filter ({study.name})", progress=say,
                                dispersed=check if check is not None and f.dispersed_rows else None)
     if check is not None and not fd.dispersed:     # checked once, on the flown filter (or no round's rows passed)
         fd.dispersed = check(fd.filter)[0]
-    return fd
+    schedule = None
+    if f.switch_times_s:
+        at = ", ".join(f"{x:g}" for x in f.switch_times_s)
+        with progress.bar(f"launch vehicle: filter schedule (switch at {at} s)", len(f.switch_times_s) + 1) as bar:
+            schedule = design_schedule(vehicle, times, fd, f.switch_times_s, check=check,
+                                       rows_check=bool(f.dispersed_rows), progress=lambda msg: bar.advance(),
+                                       **options)
+    return fd, schedule
 
 
 def dispersed_check(study, s, vehicle, table1):
@@ -85,11 +95,14 @@ def dispersed_check(study, s, vehicle, table1):
                           row_criteria=f.dispersed_rows, row_type=Row)
 
 
-def flight_campaign(study, s, fd: FlightDesign, spec, progress) -> tuple[list[SummaryRow], Section] | None:
+def flight_campaign(study, s, fd: FlightDesign, spec, progress,
+                    schedule=None) -> tuple[list[SummaryRow], Section] | None:
     """With ``[flight] campaign_cases`` (> 0): the whole-flight dispersion campaign of the flown
     filter at every analysed time (:func:`~workbench.launch_vehicle.campaign.run_campaign` on a
     local Dask cluster, the study's seed and dispersion ``spec``), judged by the study's acceptance
-    rule (:func:`~workbench.studies.campaign_section.campaign_section`); ``None`` without it.  The
+    rule (:func:`~workbench.studies.campaign_section.campaign_section`); ``None`` without it.  With an
+    adopted ``schedule`` (:class:`~workbench.launch_vehicle.flight_schedule.FilterSchedule`) each time
+    flies its segment's filter.  The
     campaign's own files go to a temporary folder: the report keeps its summary."""
     import tempfile
 
@@ -102,9 +115,11 @@ def flight_campaign(study, s, fd: FlightDesign, spec, progress) -> tuple[list[Su
     with tempfile.TemporaryDirectory(prefix="workbench-flight-campaign-") as tmp, \
             progress.bar(f"launch vehicle: whole-flight campaign ({len(times)} times x {n} cases)", None) as bar:
         res = run_campaign(s.vehicle, times, n, f"{tmp}/campaign", seed=study.seed, spec=spec,
-                           rate_filter=fd.filter, progress=lambda e: bar.advance(e["chunks_done"] - bar.done))
+                           rate_filter=schedule if schedule is not None else fd.filter,
+                           progress=lambda e: bar.advance(e["chunks_done"] - bar.done))
         summary = res.to_dict()
-    return campaign_section(summary, label="flight-campaign", title="Whole-flight dispersion campaign",
+    title = "Whole-flight dispersion campaign" + (" (the scheduled filter set)" if schedule is not None else "")
+    return campaign_section(summary, label="flight-campaign", title=title,
                             rule=AcceptanceRule(s.flight.acceptance_fraction),
                             prefix="whole-flight campaign, dispersed: ")
 
@@ -162,34 +177,13 @@ def reach_rows(fd: FlightDesign) -> list[SummaryRow]:
                                    100 * r.required_fraction, 100 * (b - r.required_fraction), ">=",
                                    f"{g:+.1f} dB, {p:+.0f} deg at {r.frequency_hz[1]:.3g} Hz",
                                    bool(r.reachable_in_base),
-                                   f"one constant change of the response, this criterion alone ({r.cases} cases; "
+                                   f"one constant change of the whole-flight filter's response, this criterion "
+                                   f"alone ({r.cases} cases; "
                                    f"{100 * r.fraction_now:.1f} % now; "
                                    + ("verified on every case)" if r.reachable else
                                       "an upper bound: excluded)" if r.excluded else
                                       "an upper bound: no factor tried verified on every case)")))
     return rows
-
-
-def acceptance(disp: DispersionResult, fraction: float) -> list[dict]:
-    """Per criterion of the verdict (and the closed loop): the fraction of dispersed cases that
-    meet it, the worst case, and whether ``fraction`` of the cases meet it (the closed loop:
-    none unstable)."""
-    v, st = disp.verdict, disp.stability
-    slack = disp.margins.margin_slack()
-    n = disp.cases.n
-    out = []
-    for r, name in enumerate(v.rows):
-        ok = v.row_pass[:, r]
-        s = slack.get(name)
-        worst = int(np.argmin(s)) if s is not None else int(np.argmin(ok))
-        out.append({"criterion": name, "fraction": float(np.mean(ok)), "failed": int(n - ok.sum()),
-                    "worst_case": worst, "worst_slack": float(s[worst]) if s is not None else None,
-                    "required_fraction": fraction, "passed": bool(np.mean(ok) >= fraction)})
-    bad = int(np.sum(~st.stable))
-    out.append({"criterion": "closed loop stable", "fraction": 1 - bad / n, "failed": bad,
-                "worst_case": int(np.argmax(st.max_pole)), "worst_slack": None, "required_fraction": 1.0,
-                "passed": bad == 0})
-    return out
 
 
 def acceptance_rows(acc: dict, prefix: str = "dispersed") -> list[SummaryRow]:
@@ -205,18 +199,19 @@ def acceptance_rows(acc: dict, prefix: str = "dispersed") -> list[SummaryRow]:
     return rows
 
 
-def _acceptance_text(acc: dict, fraction: float, designed_to: str = "the nominal rows", nominal: bool = True) -> str:
+def _acceptance_text(acc: dict, fraction: float, designed_to: str = "the nominal rows", nominal: bool = True,
+                     flown: str = "the whole-flight filter") -> str:
     bad = [(t, a) for t, items in acc.items() for a in items if not a["passed"]]
     rule = (f"Acceptance rule: at every dispersed flight time at least {100 * fraction:g} % of the cases meet each "
             "criterion and no case has an unstable closed loop.")
     if not bad:
-        return rule + " The whole-flight filter meets it at every dispersed flight time."
+        return rule + f" {flown[0].upper() + flown[1:]} meets it at every dispersed flight time."
     parts = [f"{a['criterion']} at {t}: {100 * a['fraction']:.1f} % of the cases meet it "
              f"({a['failed']} fail; worst case {a['worst_case']}"
              + (f", {a['worst_slack']:+.2f} from the criterion" if a["worst_slack"] is not None else "") + ")"
              for t, a in bad]
-    return (rule + " It is NOT met: " + "; ".join(parts) + ". The nominal margins "
-            + ("pass" if nominal else "do NOT all pass") + f" at every analysed flight time; the filter is designed "
+    return (rule + f" It is NOT met with {flown}: " + "; ".join(parts) + ". The whole-flight filter's nominal margins "
+            + ("pass" if nominal else "do NOT all pass") + f" at every analysed flight time; it is designed "
             f"to {designed_to}.")
 
 
@@ -342,8 +337,10 @@ def attitude_path_text(acc: dict, times: dict, autopilots: dict, criteria: dict,
             "attempt, so these modes are left out of the scan below.")
 
 
-def flight_section(fd: FlightDesign, acc: dict, fraction: float, requirements_table, extra: str = "") -> Section:
-    """The report section of the whole-flight filter."""
+def flight_section(fd: FlightDesign, acc: dict, fraction: float, requirements_table, extra: str = "",
+                   flown: str = "the whole-flight filter") -> Section:
+    """The report section of the whole-flight filter; ``flown``: what flew in the dispersions of
+    ``acc`` (the whole-flight filter, or a scheduled set)."""
     ver = fd.verification
     rounds = [(r.index, r.order, r.rate_gain_db, "PASS" if r.rows_passed else "FAIL", f"{r.times_passed}/{r.times}",
                len(r.failing), "; ".join(r.failing[:6]) + (" ..." if len(r.failing) > 6 else ""), len(r.cuts),
@@ -389,10 +386,10 @@ def flight_section(fd: FlightDesign, acc: dict, fraction: float, requirements_ta
     if acc:
         rows = [(t, a["criterion"], 100 * a["fraction"], a["failed"], a["worst_case"], a["worst_slack"],
                  "PASS" if a["passed"] else "FAIL") for t, items in acc.items() for a in items]
-        body += [Paragraph(_acceptance_text(acc, fraction, _designed_to(fd), ver.passed)),
+        body += [Paragraph(_acceptance_text(acc, fraction, _designed_to(fd), ver.passed, flown)),
                  *([Paragraph(extra)] if extra else []),
                  Table(("flight time", "criterion", "cases meeting, %", "cases failing", "worst case", "worst slack",
-                        "rule"), rows, "Dispersed cases meeting each criterion with the whole-flight filter.",
+                        "rule"), rows, f"Dispersed cases meeting each criterion with {flown}.",
                        "flight-acceptance", (None, None, ".1f", None, None, "+.2f", None))]
     if fd.dispersed and any(v[0] for v in fd.dispersed.values()):
         reach = [(r.time_label, r.criterion, 100 * r.fraction_now, 100 * r.fraction_best,
@@ -404,7 +401,7 @@ def flight_section(fd: FlightDesign, acc: dict, fraction: float, requirements_ta
         body += [Paragraph(reach_text(fd)),
                  Table(("flight time", "criterion", "meeting now, %", "at best, %", "within Table 1, %",
                         "least change meeting the rule", "at, Hz", "failing cases, Hz", "scanned cases", "verdict"),
-                       reach, "What one constant change of the flown filter's response near each criterion's "
+                       reach, "What one constant change of the whole-flight filter's response near each criterion's "
                        "frequency reaches over the dispersed cases (each criterion alone).", "flight-reach",
                        (None, None, ".1f", ".1f", ".1f", None, ".3g", None, None, None))]
     return Section("One filter for the whole flight", body, label="whole-flight")
