@@ -355,6 +355,23 @@ def test_inline_svg_prefixes_ids_and_references():
     assert svg.startswith("<svg") and "<metadata" not in svg and 'width="' not in svg.split(">", 1)[0]
 
 
+def test_figure_svg_numbers_its_ids_in_order_so_the_bytes_do_not_depend_on_addresses():
+    """matplotlib hashes a clip path's memory address into its id: the ids are renumbered, every
+    reference follows, and the same figure drawn after other objects were made gives the same bytes."""
+    fig = MplFigure(figsize=(3, 2))
+    ax = fig.subplots(1, 2)
+    for a in ax:
+        a.semilogx([0.1, 1, 10], [0, -3, -20], marker="o")
+        a.set_title("x")
+    first = figure_svg(fig, salt="s")
+    ids = re.findall(r'\bid="([^"]+)"', first)
+    assert ids == [f"id{k}" for k in range(len(ids))] and len(ids) > 3
+    refs = set(re.findall(r'href="#([^"]+)"', first)) | set(re.findall(r"url\(#([^)]+)\)", first))
+    assert refs and refs <= set(ids) and any(r for r in re.findall(r"clip-path=\"url\(#([^)]+)\)", first))
+    keep = [MplFigure().subplots() for _ in range(20)]     # other objects, other addresses
+    assert figure_svg(fig, salt="s") == first and keep
+
+
 _PROBE = """<script>
 window.addEventListener("load", function () {
   var figs = Array.prototype.map.call(document.querySelectorAll("figure.report-figure"), function (f) {

@@ -1,7 +1,8 @@
 """Matplotlib figures as report images: SVG for the HTML, PDF for the PDF.
 
 Both are vector.  The SVG draws text as paths (``svg.fonttype = "path"``), so it
-renders the same in any browser with no font installed and no network; the PDF
+renders the same in any browser with no font installed and no network (its ids are numbered
+in order, so the bytes do not depend on where the figure was drawn); the PDF
 embeds the fonts as TrueType (``pdf.fonttype = 42``) so the figure's text can be
 selected, searched and extracted (``pdftotext``).  Output is deterministic: no
 dates, fixed hash salts, so the same figure gives the same bytes.
@@ -22,11 +23,25 @@ _PDF_RC: Any = {"pdf.fonttype": 42, "pdf.compression": 6}
 
 
 def figure_svg(figure, salt: str = "workbench") -> str:
-    """The figure as a standalone SVG document (text as paths, no date)."""
+    """The figure as a standalone SVG document (text as paths, no date, ids numbered in order)."""
     buf = io.StringIO()
     with matplotlib.rc_context({**_SVG_RC, "svg.hashsalt": salt}):
         figure.savefig(buf, format="svg", metadata={"Date": None})
-    return buf.getvalue()
+    return _numbered_ids(buf.getvalue())
+
+
+def _numbered_ids(svg: str) -> str:
+    """Every ``id`` renamed ``idN`` in order of appearance, with every reference to it: matplotlib
+    hashes a clip path's memory address into its id, so the same figure drawn in another process
+    (or after other figures) would otherwise give other bytes."""
+    names: dict[str, str] = {}
+    for old in _ID.findall(svg):
+        names.setdefault(old, f"id{len(names)}")
+    if not names:
+        return svg
+    s = _ID.sub(lambda m: f'id="{names[m.group(1)]}"', svg)
+    s = _HREF.sub(lambda m: f'{m.group(1)}#{names.get(m.group(2), m.group(2))}"', s)
+    return _URL.sub(lambda m: f"url(#{names.get(m.group(1), m.group(1))})", s)
 
 
 def figure_pdf(figure) -> bytes:
