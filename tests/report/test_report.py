@@ -368,8 +368,9 @@ def test_figure_svg_numbers_its_ids_in_order_so_the_bytes_do_not_depend_on_addre
     assert ids == [f"id{k}" for k in range(len(ids))] and len(ids) > 3
     refs = set(re.findall(r'href="#([^"]+)"', first)) | set(re.findall(r"url\(#([^)]+)\)", first))
     assert refs and refs <= set(ids) and any(r for r in re.findall(r"clip-path=\"url\(#([^)]+)\)", first))
-    keep = [MplFigure().subplots() for _ in range(20)]     # other objects, other addresses
-    assert figure_svg(fig, salt="s") == first and keep
+    others = [MplFigure().subplots() for _ in range(20)]   # other objects alive, other addresses
+    assert figure_svg(fig, salt="s") == first
+    del others
 
 
 _PROBE = """<script>

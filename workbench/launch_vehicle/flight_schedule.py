@@ -205,25 +205,21 @@ def design_schedule(vehicle: Vehicle, times, whole: FlightDesign, switch_times_s
     say = progress or (lambda msg: None)
     fraction = check.fraction if check is not None else 0.99
     bounds = [-math.inf, *sw, math.inf]
+    # the whole-flight filter at every analysed time (its own verification) and at every switch time (once)
+    at_switch = verify_on_vehicle(whole.filter, vehicle, [(f"switch {x:.10g}s", x) for x in sw]).times
+    whole_at = {v.time_label: v for v in (*whole.verification.times, *at_switch)}
     segments = []
     for k, seg in enumerate(segment_times(times, sw)):
         lo, hi = bounds[k], bounds[k + 1]
         labels = [] if check is None else [lab for lab, t in check.flight_time_s.items() if lo <= t < hi]
-        switches = [(lab, t) for lab, t in seg if lab.startswith("switch ")]
-        mine = [v for v in whole.verification.times if any(v.time_label == lab for lab, _ in seg)]
-        ver_whole = VehicleVerification(whole.filter.name, tuple(sorted(
-            mine + list(verify_on_vehicle(whole.filter, vehicle, switches).times), key=lambda v: v.flight_time_s)),
-            vehicle.name)
+        ver_whole = VehicleVerification(whole.filter.name, tuple(whole_at[lab] for lab, _ in seg), vehicle.name)
         short_whole = shortfalls(check.acceptance(whole.filter, labels), fraction) if labels else {}
         keep = Segment(lo, hi, whole.filter, "whole-flight filter", ver_whole, short_whole)
         nominal = ver_whole.passed
-        if (check is None or not labels) and nominal:
-            segments.append(replace(keep, reason="no dispersed check: the whole-flight filter is kept" if check is None
-                                    else "no dispersed flight time in this segment: the whole-flight filter is kept"))
-            say(f"segment {k}: kept")
-            continue
-        if not short_whole and nominal:
-            segments.append(replace(keep, reason="the whole-flight filter meets the acceptance rule here"))
+        if nominal and not short_whole:
+            reason = ("no dispersed check" if check is None else "no dispersed flight time in this segment"
+                      if not labels else "it meets the acceptance rule here")
+            segments.append(replace(keep, reason=f"{reason}: the whole-flight filter is kept"))
             say(f"segment {k}: kept")
             continue
         sub = check.only(labels) if check is not None and labels else None

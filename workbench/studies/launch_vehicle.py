@@ -279,10 +279,11 @@ def run_launch_vehicle_study(study, progress):
         res.filter = res.filter.with_name(f"{names[key]} ({study.name})", res.filter.metadata)
     chosen = designs[s.margins_filter].filter
     cols = {**names, **({"flight": "scheduled filter set"} if flown else {})}     # the loops flown, by filter
-    segment_designs = {f"segment_{k}": flown_design(seg.design) for k, seg in enumerate(flown.segments)
-                       if seg.source == "segment design" and seg.design is not None} if flown else {}
-    names.update({key: f"Segment {key.split('_')[1]} filter ({flown.segments[int(key.split('_')[1])].span})"
-                  for key in segment_designs if flown})
+    segment_designs = {}            # the schedule's own segment filters, for the design section
+    for k, seg in enumerate(flown.segments if flown else ()):
+        if seg.source == "segment design" and seg.design is not None:
+            segment_designs[f"segment_{k}"] = flown_design(seg.design)
+            names[f"segment_{k}"] = f"Segment {k} filter ({seg.span})"
 
     def filter_at(key, t):          # the filter flown at flight time t
         return flown.filter_at(times[t].flight_time_s) if key == "flight" and flown else designs[key].filter
