@@ -157,6 +157,31 @@ def test_kill_and_resume(reference, client2, tmp_path):
     assert again.reused_chunks == 2 * len(TIMES) and again.computed_chunks == 0
 
 
+@pytest.mark.slow
+def test_criteria_overrides_change_the_verdicts_not_the_margins(reference, client2, tmp_path):
+    """``criteria=``: every time judges by the file's criteria with the overrides on top (a study's
+    ``[criteria]``); the margins are the same numbers, the requirement and the fractions meeting it
+    follow the override, and the run is a different one (its chunks are not reused)."""
+    out1, _ = reference
+    out = tmp_path / "over"
+    res = run_campaign(TRAJ, TIMES, CASES, out, client=client2, chunk_cases=BLOCK_CASES,
+                       criteria={"rigid_phase_margin_deg": 34.0})
+    assert res.reused_chunks == 0
+    a, b = _table(out1), _table(out)
+    assert a.column("rigid_phase_margin").equals(b.column("rigid_phase_margin"))
+    m0 = json.loads((out1 / "summary.json").read_text())["margins"]["rigid_phase_margin"]
+    m1 = res.to_dict()["margins"]["rigid_phase_margin"]
+    assert m0["required"] == 30.0 and m1["required"] == 34.0
+    pm = np.asarray(b.column("rigid_phase_margin").to_pylist(), float)
+    t = np.asarray(b.column("flight_time_s").to_pylist(), float)
+    for k, time_s in enumerate(TIMES):
+        at = pm[t == time_s]
+        assert m1["fraction_passed"][k] == pytest.approx(np.mean(at >= 34.0))
+        assert m0["fraction_passed"][k] == pytest.approx(np.mean(at >= 30.0))
+    assert min(m1["fraction_passed"]) < min(m0["fraction_passed"])
+    assert json.loads((out / "campaign.json").read_text())["criteria"] == {"rigid_phase_margin_deg": 34.0}
+
+
 def test_a_foreign_folder_is_refused(tmp_path):
     out = tmp_path / "mine"
     out.mkdir()

@@ -203,21 +203,6 @@ def test_the_study_checks_its_switch_times(tmp_path, line, match):
     assert str(e.value).startswith(str(p)) and "\n" not in str(e.value)
 
 
-def test_criteria_overrides_are_refused_with_a_whole_flight_design(tmp_path):
-    """The whole-flight design, the schedule and the campaign judge by the vehicle file's criteria:
-    a study's [criteria] would give two verdicts for one margin, so it is refused (one line)."""
-    from workbench.core.errors import InputFileError
-    from workbench.studies.common import read_study
-    src = (ROOT / "models" / "studies" / "launch_vehicle_seed000.toml").read_text()
-    p = tmp_path / "s.toml"
-    p.write_text(src.replace('../vehicles/', str(ROOT / "models" / "vehicles") + "/")
-                 .replace('../filters/', str(ROOT / "models" / "filters") + "/")
-                 + "\n[criteria]\nrigid_phase_margin_deg = 35.0\n")
-    with pytest.raises(InputFileError, match=r"criteria: overrides are not applied by the whole-flight design") as e:
-        read_study(p)
-    assert str(e.value).startswith(str(p)) and "\n" not in str(e.value)
-
-
 def test_an_empty_switch_list_is_no_schedule(tmp_path):
     from workbench.studies.common import read_study
     src = (ROOT / "models" / "studies" / "launch_vehicle_seed000.toml").read_text()

@@ -113,3 +113,20 @@ def test_margins_at_any_time_from_the_cli(capsys):
     code = main(["margins", str(TRAJ), "--time-s", "72.5"])
     out = capsys.readouterr().out
     assert code in (0, 1) and "t=72.5s" in out and "aero_gain_margin" in out
+
+
+def test_criteria_overrides_reach_every_flight_time(traj):
+    """``Vehicle.with_criteria``: the named times and any time of the table judge by the file's
+    criteria with the overrides on top; the vehicle read from the file is unchanged."""
+    from workbench.launch_vehicle.margins import Criteria
+
+    over = traj.with_criteria({"rigid_phase_margin_deg": 35.0})
+    assert traj.with_criteria({}) is traj
+    for ft in (over.time("max_q"), over.at(50.0), over.at(8.0)):
+        crit = Criteria.from_mapping(ft.criteria, "x", "criteria")
+        assert crit.rigid_phase_margin_deg == 35.0
+        base = Criteria.from_mapping(traj.at(ft.flight_time_s).criteria, "x", "criteria")
+        assert base.rigid_phase_margin_deg == 30.0 and crit.aero_gain_margin_db == base.aero_gain_margin_db
+    res = vehicle_margins(over.at(50.0))[0]
+    assert res.margins["rigid_phase_margin"]["required"] == 35.0
+    assert vehicle_margins(traj.at(50.0))[0].margins["rigid_phase_margin"]["required"] == 30.0

@@ -291,7 +291,7 @@ def _write_chunk(folder, chunk: _Chunk, cols: dict) -> None:
 
 def run_campaign(vehicle, times_s, cases: int, out, *, seed: int = 0, spec: DispersionSpec | None = None,
                  attitude_filter=None, rate_filter=None, autopilot_changes: dict | None = None,
-                 workers: int | None = None, scheduler: str | None = None, client=None,
+                 criteria: dict | None = None, workers: int | None = None, scheduler: str | None = None, client=None,
                  chunk_cases: int = DEFAULT_CHUNK_CASES, force: bool = False, progress=None,
                  points_per_decade: int = 100, points_per_mode: int = 24) -> CampaignResult:
     """Run (or resume) a whole-flight dispersion campaign into the folder ``out``.
@@ -316,6 +316,9 @@ def run_campaign(vehicle, times_s, cases: int, out, *, seed: int = 0, spec: Disp
         (:class:`~workbench.launch_vehicle.flight_schedule.FilterSchedule`): each time flies its own.
     autopilot_changes : dict, optional
         Other :meth:`PDAutopilot.from_flight_time` changes (``sample_time_s=0`` analog, ``delay_s``).
+    criteria : dict, optional
+        Margin criteria (``Criteria`` keys) over the file's at every time (:meth:`Vehicle.with_criteria`,
+        e.g. a study's ``[criteria]``); they enter the run's key, so a resumed run keeps them.
     workers : int, optional
         Worker processes of the local cluster (default: the cores this process may use).
     scheduler : str, optional
@@ -344,7 +347,7 @@ def run_campaign(vehicle, times_s, cases: int, out, *, seed: int = 0, spec: Disp
     if sum(x is not None for x in (workers, scheduler, client)) > 1:
         raise ValidationError("run_campaign: give workers, scheduler or client, not several")
     vehicle_path = Path(vehicle)
-    veh = read_vehicle(vehicle_path)
+    veh = read_vehicle(vehicle_path).with_criteria(criteria or {})
     note_input(vehicle_path)
     times_s = np.asarray(times_s, float)
     spec = spec or DispersionSpec()
@@ -372,7 +375,8 @@ def run_campaign(vehicle, times_s, cases: int, out, *, seed: int = 0, spec: Disp
         folder.write_json("campaign.json", {
             "format": "workbench-lv-campaign-run", "version": FORMAT_VERSION, "key": key,
             "vehicle": str(vehicle_path), "flight_time_s": times_s.tolist(), "cases": cases, "seed": seed,
-            "chunk_cases": chunk_cases, "dispersion": asdict(spec), "status": "running"})
+            "chunk_cases": chunk_cases, "dispersion": asdict(spec), "criteria": dict(criteria or {}),
+            "status": "running"})
         todo = [c for c in plan if c.name not in done]
         reused = len(plan) - len(todo)
         t0 = time.monotonic()

@@ -27,7 +27,9 @@ assembles the state space.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 
 from workbench.core.errors import InputFileError
@@ -294,6 +296,27 @@ class Vehicle:
             raise InputFileError(self.path, "trajectory", "the file has no trajectory table, only the named flight "
                                  f"times {', '.join(self.times)}")
         return self.trajectory.flight_time(time_s)
+
+    def with_criteria(self, overrides: Mapping) -> Vehicle:
+        """A copy whose every flight time, named or from :meth:`at`, judges its margins by its own
+        ``[criteria]`` with ``overrides`` (``Criteria`` keys, e.g. a study's ``[criteria]``) on top, so
+        that every consumer of the vehicle gives one verdict per margin."""
+        if not overrides:
+            return self
+        over = dict(overrides)
+        times = {k: _with_criteria(ft, over) for k, ft in self.times.items()}
+        traj = self.trajectory
+        if traj is not None:
+            traj = replace(traj, build=partial(_build_with_criteria, traj.build, over))
+        return replace(self, times=times, trajectory=traj)
+
+
+def _with_criteria(ft: FlightTime, over: dict) -> FlightTime:
+    return replace(ft, criteria={**ft.criteria, **over})
+
+
+def _build_with_criteria(build, over: dict, name: str, table: dict) -> FlightTime:
+    return _with_criteria(build(name, table), over)
 
 
 # ---------------------------------------------------------------------- reading

@@ -421,10 +421,6 @@ def _launch_vehicle(doc: _Table, path: Path) -> LaunchVehicleSettings:
             raise InputFileError(path, "criteria", "must be a table")
         Criteria.from_mapping(raw, path, "criteria")          # checks names and values now
         criteria = dict(raw)
-        if flight is not None:       # one set of criteria for every verdict of the study
-            raise InputFileError(path, "criteria", "overrides are not applied by the whole-flight design, its "
-                                 "schedule and campaign ([flight]), which judge every flight time by the vehicle "
-                                 "file's criteria: set them in the vehicle file")
     return LaunchVehicleSettings(vehicle_path, flight_times, table1, eq9_times, mode, phi_b, tol, replace, drop,
                                  order, starts, workers, margins_filter, d_times, cases, spec, criteria,
                                  _disk(doc), flight)

@@ -246,7 +246,7 @@ def run_launch_vehicle_study(study, progress):
     """Run a ``kind = "launch_vehicle"`` study; returns a :class:`~workbench.studies.common.StudyOutcome`."""
     s = study.settings
     seed = study.seed
-    vehicle = read_vehicle(s.vehicle)
+    vehicle = read_vehicle(s.vehicle).with_criteria(s.criteria or {})    # one verdict per margin
     times = {t: vehicle.times[t] for t in dict.fromkeys(s.flight_times + s.eq9_flight_times
                                                         + s.dispersion_flight_times)}
     crit = {t: _criteria(ft, s.criteria, study.path) for t, ft in times.items()}

@@ -114,7 +114,7 @@ def flight_campaign(study, s, fd: FlightDesign, spec, progress,
     times = [t.flight_time_s for t in fd.verification.times]
     with tempfile.TemporaryDirectory(prefix="workbench-flight-campaign-") as tmp, \
             progress.bar(f"launch vehicle: whole-flight campaign ({len(times)} times x {n} cases)", None) as bar:
-        res = run_campaign(s.vehicle, times, n, f"{tmp}/campaign", seed=study.seed, spec=spec,
+        res = run_campaign(s.vehicle, times, n, f"{tmp}/campaign", seed=study.seed, spec=spec, criteria=s.criteria,
                            rate_filter=schedule if schedule is not None else fd.filter,
                            progress=lambda e: bar.advance(e["chunks_done"] - bar.done))
         summary = res.to_dict()
