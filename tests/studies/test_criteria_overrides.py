@@ -40,6 +40,7 @@ def _reduced_study(tmp_path: Path, required_deg: float) -> Path:
 def test_a_criteria_override_reaches_every_verdict(tmp_path):
     out = tmp_path / "out"
     assert main(["run", str(_reduced_study(tmp_path, 31.0)), "-o", str(out), "--quiet"]) in (0, 1)
+    assert "rigid_phase_margin_deg = 31</code>" in (out / "report.html").read_text(encoding="utf-8")
     with open(out / "summary.csv", newline="", encoding="utf-8") as fh:
         rows = {r["check"]: r for r in csv.DictReader(fh)}
     # every rigid phase margin the study judges (nominal at the named times, the dispersed worst

@@ -359,6 +359,15 @@ def _rows_changed(replace, drop) -> str:
     return " and ".join(parts) if parts else "kept, the Eq. 9 rows added"
 
 
+def _criteria_text(s) -> str:
+    """Which margin criteria judge the study: the vehicle file's, with the study's ``[criteria]`` on top."""
+    if not s.criteria:
+        return "Margin criteria: the vehicle file's `[criteria]` at each flight time."
+    over = ", ".join(f"`{k} = {v:g}`" for k, v in s.criteria.items())
+    return (f"Margin criteria: the vehicle file's `[criteria]` at each flight time, with the study's `[criteria]` "
+            f"on top ({over}), in every verdict of this report.")
+
+
 def _disk_section(filtered, chosen_name, flight_times, disk):
     """Disk margins with the chosen filter at every flight time, at the study's skew and against
     its ``[disk]`` criteria (issue 21; informational)."""
@@ -388,7 +397,7 @@ def _report(study, vehicle, s, targets, table1, derived, designs, names, chosen_
                       "loop broken at the actuator command (1 + L convention), exact sampled-data response "
                       "(zero-order hold and loop delay). Margins are classified per crossing region; "
                       "closed-loop stability comes from the eigenvalues of the sampled-data closed loop and is "
-                      "checked against the Nyquist count Z = P - W.")]
+                      "checked against the Nyquist count Z = P - W. " + _criteria_text(s))]
     for t in s.flight_times:
         res = unfiltered[t][0]
         st = res.stability
