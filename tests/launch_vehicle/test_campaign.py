@@ -182,6 +182,14 @@ def test_criteria_overrides_change_the_verdicts_not_the_margins(reference, clien
     assert json.loads((out / "campaign.json").read_text())["criteria"] == {"rigid_phase_margin_deg": 34.0}
 
 
+def test_bad_criteria_overrides_are_one_line(tmp_path):
+    from workbench.core.errors import InputFileError
+
+    with pytest.raises(InputFileError, match=r"^run_campaign: criteria\.rigid_phase_margin_deg") as e:
+        run_campaign(TRAJ, TIMES, 10, tmp_path / "out", workers=1, criteria={"rigid_phase_margin_deg": -3.0})
+    assert "\n" not in str(e.value) and not (tmp_path / "out").exists()
+
+
 def test_a_foreign_folder_is_refused(tmp_path):
     out = tmp_path / "mine"
     out.mkdir()

@@ -318,7 +318,8 @@ def run_campaign(vehicle, times_s, cases: int, out, *, seed: int = 0, spec: Disp
         Other :meth:`PDAutopilot.from_flight_time` changes (``sample_time_s=0`` analog, ``delay_s``).
     criteria : dict, optional
         Margin criteria (``Criteria`` keys) over the file's at every time (:meth:`Vehicle.with_criteria`,
-        e.g. a study's ``[criteria]``); they enter the run's key, so a resumed run keeps them.
+        e.g. a study's ``[criteria]``), checked first; they enter the run's key, so a folder of a run with
+        other criteria is recomputed, not resumed.
     workers : int, optional
         Worker processes of the local cluster (default: the cores this process may use).
     scheduler : str, optional
@@ -347,6 +348,8 @@ def run_campaign(vehicle, times_s, cases: int, out, *, seed: int = 0, spec: Disp
     if sum(x is not None for x in (workers, scheduler, client)) > 1:
         raise ValidationError("run_campaign: give workers, scheduler or client, not several")
     vehicle_path = Path(vehicle)
+    if criteria:
+        Criteria.from_mapping(dict(criteria), "run_campaign", "criteria")      # one line naming the key
     veh = read_vehicle(vehicle_path).with_criteria(criteria or {})
     note_input(vehicle_path)
     times_s = np.asarray(times_s, float)
