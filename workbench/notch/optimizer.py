@@ -114,19 +114,25 @@ def _restore(prob: _PathProblem, theta0, margin_db: float = 0.02, max_iter: int 
             return out
         th = z.reshape(n, 4)
         m = prob.grid.size
-        _, d_db = prob.gains(th, derivatives=True)
-        jc = d_db.transpose(2, 0, 1).reshape(m, 4 * n)                 # d casc / d theta
-        out = np.zeros((rows.size, 4 * n))
         r = rows
         k = r < m
-        out[k] = jc[r[k]]
         k2 = (r >= m) & (r < m + n * m)                                 # section rows (section, point)
         sec, pt = np.divmod(r[k2] - m, m)
+        k3 = (r >= m + n * m) & (r < m + n * m + ip.size)
+        p1, p3 = r[k], ip[r[k3] - m - n * m]
+        if prob.compiled:   # the gradients at the rows' points only (the kernel is pointwise: the same values)
+            pts, inv = np.unique(np.concatenate([p1, pt, p3]), return_inverse=True)
+            _, d_db = prob.gains(th, pts, derivatives=True)
+            p1, pt, p3 = inv[:p1.size], inv[p1.size:p1.size + pt.size], inv[p1.size + pt.size:]
+        else:
+            _, d_db = prob.gains(th, derivatives=True)
+        jc = d_db.transpose(2, 0, 1).reshape(-1, 4 * n)                # d casc / d theta
+        out = np.zeros((rows.size, 4 * n))
+        out[k] = jc[p1]
         blk = np.zeros((sec.size, n, 4))
         blk[np.arange(sec.size), sec] = d_db[sec, :, pt]
         out[k2] = blk.reshape(-1, 4 * n)
-        k3 = (r >= m + n * m) & (r < m + n * m + ip.size)
-        out[k3] = -jc[ip[r[k3] - m - n * m]]
+        out[k3] = -jc[p3]
         k4 = r >= m + n * m + ip.size                                   # analog asymptotes (linear)
         if k4.any():
             lin = np.zeros((analog.size + 1, n, 4))
