@@ -71,3 +71,28 @@ def test_the_lean_search_has_the_same_starts_and_no_basin_hopping():
     assert [k for k, _ in lean[0]["candidates"] if k == "hop"] == []
     assert [k for k, _ in full[0]["candidates"] if k == "hop"] == ["hop"] * (spec.n_starts - 1)
     assert res[0].n_sections == 2 and res[0].phase_lag_deg <= min(d.phase_lag_deg for d in one if d.feasible) + 1e-9
+
+
+def test_a_second_process_for_the_runs_changes_no_bit():
+    """With the idle event set, the screening's runs and the finals go half to a helper process
+    (:mod:`workbench.notch._helper`); the designs, iterations and starts are the same, bit for bit."""
+    import multiprocessing
+
+    from workbench.notch import _helper
+    from workbench.notch.design import design_pool
+    env = _envelope("q", ((9.0, 0.15), (17.0, 0.1)))
+    spec = NotchSpec(n_starts=2, max_rounds=12)
+    one = design_pool(env, 1, spec)
+    alone = design_pool(env, 2, spec, warm=one[:2])
+    idle = multiprocessing.get_context("fork").Event()
+    idle.set()
+    _helper.set_idle_event(idle)
+    try:
+        helped = design_pool(env, 2, spec, warm=one[:2])
+        assert _helper._helper                                        # the helper did run
+    finally:
+        _helper.stop_helper()
+        _helper.set_idle_event(None)
+    assert len(helped) == len(alone)
+    for a, b in zip(alone, helped, strict=True):
+        assert np.array_equal(a.theta, b.theta) and (a.iterations, a.starts) == (b.iterations, b.starts)

@@ -72,6 +72,7 @@ import numpy as np
 
 from workbench.core.errors import ValidationError
 from workbench.io.limits import MAX_SECTIONS
+from workbench.notch._helper import helper_map, set_idle_event, stop_helper
 from workbench.notch.envelope import PathEnvelope, path_envelopes
 from workbench.notch.optimizer import _optimise, _Run
 from workbench.notch.problem import _PathProblem
@@ -229,18 +230,34 @@ def _design_pool(envelope, n_sections, spec, warm, analytic, compiled, lean=Fals
         res = _finish(prob, theta, iters, tried)
         return key(res, prob), res
 
+    def run_all(thetas, rounds=None):
+        """``[run(t, rounds) for t in thetas]``; compiled, the runs in :func:`helper_map` (a second
+        process while a core is idle), the results taken in order (the same designs either way)."""
+        nonlocal iters, tried
+        if not compiled:
+            return [run(t, rounds) for t in thetas]
+        out = []
+        for theta0, (theta, it) in zip(thetas, helper_map(_optimise_start, [(envelope, spec, t, analytic, rounds)
+                                                                           for t in thetas]), strict=True):
+            iters += it
+            tried += 1
+            prob = _PathProblem(envelope, spec, _domains(theta0, spec), compiled)
+            res = _finish(prob, theta, iters, tried)
+            out.append((key(res, prob), res))
+        return out
+
     def screen(thetas, keep_last):
         """Short runs of ``thetas``: every one ``short`` rounds (reference), or successive halving
         (compiled: all a few rounds, the better part continued, the best ``keep_last`` to ``short``)."""
         nonlocal iters, tried
         if not compiled or len(thetas) <= 2 * keep_last:   # a few starts (a cold design): every one in full
-            return [run(s, short) for s in thetas]
-        runs = [_Run(_PathProblem(envelope, spec, _domains(s, spec), compiled), s, analytic) for s in thetas]
+            return run_all(thetas, short)
+        runs = helper_map(_new_run, [(envelope, spec, s, analytic) for s in thetas])
         tried += len(runs)
         alive = list(range(len(runs)))
         for rounds, keep in _halving(short, len(runs), keep_last):
-            for i in alive:
-                runs[i].advance(rounds)
+            for i, r in zip(alive, helper_map(_advance, [(runs[i], rounds) for i in alive]), strict=True):
+                runs[i] = r
             alive = sorted(alive, key=lambda i: runs[i].key())[:keep]
         out = []
         for r in runs:
@@ -257,7 +274,7 @@ def _design_pool(envelope, n_sections, spec, warm, analytic, compiled, lean=Fals
     # to convergence: the best two, and the best cold start (the envelope's own structure) for diversity
     cold = min(range(len(starts) - len(cold_starts), len(starts)), key=lambda i: screened[i][0])
     finals = order[:2] + ([cold] if cold not in order[:2] else [])
-    done = [run(_theta(screened[i][1])) for i in finals]
+    done = run_all([_theta(screened[i][1]) for i in finals])
     best_key, best = min(done, key=lambda kr: kr[0])
     clock.append(time.process_time())
     for _ in range(0 if lean else max(spec.n_starts - 1, 0)):  # basin hopping (not when lean)
@@ -287,6 +304,20 @@ def _design_pool(envelope, n_sections, spec, warm, analytic, compiled, lean=Fals
                       "winner": "N - 1 design plus an inactive section" if fallback else
                       kinds[min(range(len(done)), key=lambda i: done[i][0])]})
     return out
+
+
+def _optimise_start(envelope, spec, theta0, analytic, rounds):
+    """One compiled run of :func:`workbench.notch.optimizer._optimise` from ``theta0`` (for :func:`helper_map`)."""
+    return _optimise(_PathProblem(envelope, spec, _domains(theta0, spec), True), theta0, analytic, rounds)
+
+
+def _new_run(envelope, spec, theta0, analytic) -> _Run:
+    """A compiled screening run from ``theta0`` (its restoration done; for :func:`helper_map`)."""
+    return _Run(_PathProblem(envelope, spec, _domains(theta0, spec), True), theta0, analytic)
+
+
+def _advance(run: _Run, rounds: int) -> _Run:
+    return run.advance(rounds)
 
 
 def _with_inactive_section(envelope: PathEnvelope, warm: PathDesign, spec: NotchSpec, iters: int,
@@ -346,8 +377,17 @@ def _parallel_workers(workers: int | None, tasks: int) -> int:
 _worker_reports: list = []
 
 
-def _start_worker(queue) -> None:
+def _start_worker(queue, idle) -> None:
     _worker_reports[:] = [queue]
+    set_idle_event(idle)
+
+
+def _run_task(fn, *args):
+    """A worker's task: ``fn(*args)``, then its helper process (if any) stopped and reaped."""
+    try:
+        return fn(*args)
+    finally:
+        stop_helper()
 
 
 def _report_to_parent(*item) -> None:
@@ -361,6 +401,8 @@ def _parallel_map(fn, tasks: Sequence[tuple], workers: int | None, report=None) 
 
     Each task is computed on its own, deterministically, so the results do not
     depend on the number of workers.  The kernels are compiled before the fork.
+    Once at most half the workers have a task left, the event of :mod:`workbench.notch._helper` is set:
+    each remaining task may then take a second core for its independent runs (the same results).
     ``report(*item)`` is called in this process (from a thread) for every
     :func:`_report_to_parent` call in the workers, as it happens.
     """
@@ -370,6 +412,8 @@ def _parallel_map(fn, tasks: Sequence[tuple], workers: int | None, report=None) 
     warm_up()
     ctx = multiprocessing.get_context("fork")
     queue = ctx.SimpleQueue() if report is not None else None
+    idle = ctx.Event()
+    n_workers = _parallel_workers(workers, len(tasks))
     reader = None
     if queue is not None:
         def drain():
@@ -379,12 +423,13 @@ def _parallel_map(fn, tasks: Sequence[tuple], workers: int | None, report=None) 
         reader.start()
     out: dict[int, object] = {}
     try:
-        with concurrent.futures.ProcessPoolExecutor(max_workers=_parallel_workers(workers, len(tasks)),
-                                                    mp_context=ctx, initializer=_start_worker,
-                                                    initargs=(queue,)) as pool:
-            futures = {pool.submit(fn, *t): i for i, t in enumerate(tasks)}
+        with concurrent.futures.ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx,
+                                                    initializer=_start_worker, initargs=(queue, idle)) as pool:
+            futures = {pool.submit(_run_task, fn, *t): i for i, t in enumerate(tasks)}
             for fut in concurrent.futures.as_completed(futures):
                 out[futures[fut]] = fut.result()
+                if 2 * (len(tasks) - len(out)) <= n_workers:
+                    idle.set()            # a core is free for each task still running
     finally:
         if queue is not None and reader is not None:
             queue.put(None)
