@@ -58,7 +58,7 @@ def test_the_trace_says_where_the_time_went_and_changes_nothing():
         (best == (0, pytest.approx(traced[0].phase_lag_deg)) and t["winner"] in kinds)
 
 
-def test_the_lean_search_has_the_same_starts_and_no_basin_hopping():
+def test_the_lean_search_has_no_split_starts_and_no_basin_hopping():
     from workbench.notch.design import design_pool
     env = _envelope("q", ((9.0, 0.15), (17.0, 0.1)))
     spec = NotchSpec(n_starts=2, max_rounds=12)
@@ -67,7 +67,9 @@ def test_the_lean_search_has_the_same_starts_and_no_basin_hopping():
     lean: list = []
     design_pool(env, 2, spec, warm=one[:2], trace=full)
     res = design_pool(env, 2, spec, warm=one[:2], lean=True, trace=lean)
-    assert (lean[0]["starts"], lean[0]["warm_starts"]) == (full[0]["starts"], full[0]["warm_starts"])
+    splits = sum(w.n_sections for w in one[:2])                       # each warm design: one split per section
+    assert (lean[0]["starts"], lean[0]["warm_starts"]) == (full[0]["starts"] - splits,
+                                                           full[0]["warm_starts"] - splits)
     assert [k for k, _ in lean[0]["candidates"] if k == "hop"] == []
     assert [k for k, _ in full[0]["candidates"] if k == "hop"] == ["hop"] * (spec.n_starts - 1)
     assert res[0].n_sections == 2 and res[0].phase_lag_deg <= min(d.phase_lag_deg for d in one if d.feasible) + 1e-9

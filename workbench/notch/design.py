@@ -181,10 +181,12 @@ def design_pool(envelope: PathEnvelope, n_sections: int, spec: NotchSpec | None 
     ``lean``: the search of the study's extension beyond its range (:func:`workbench.notch.study.section_study`):
     no basin hopping.  On the generic fighter a jitter never gave the best design beyond N = 8 (q N = 9..15,
     p N = 9..10) while the hopping took 20 to 40 % of each design's CPU there (``benchmarks/bench_notch.py
-    --trace``); inside N = 1..8 it does win (q at N = 2, 3, 4 and 7) and is kept.  The split starts stay
-    in the lean search too: they never won there either, but without them the screening keeps fewer starts
-    after its first cut, and q lost the cold start that wins at N = 12 (3.098 against 3.023 deg, and then
-    N = 16 instead of 14).
+    --trace``); inside N = 1..8 it does win (q at N = 2, 3, 4 and 7) and is kept.  No split starts either
+    (they never won there, and are the costly infeasible starts), and no cut after the screening's first
+    stage: every insertion and cold start runs the first two stages (``short // 5 + short // 3`` rounds),
+    the best four the rest.  (Dropping the splits with the first cut kept, as for the full search, cut
+    the cold start that wins q's N = 12 and the rule chose N = 16 instead of 14; without the cut, N = 14
+    with 2.893 deg against 2.882, docs/notch.md.)
 
     ``trace`` (a list; benchmark use): one dict is appended saying where the CPU time of this design
     went (``screen_cpu_s``, ``finals_cpu_s``, ``hops_cpu_s``), the starts, and which stage gave the
@@ -209,7 +211,7 @@ def _design_pool(envelope, n_sections, spec, warm, analytic, compiled, lean=Fals
     probe = _PathProblem(envelope, spec, np.ones(n, bool) if spec.sample_rate_hz else np.zeros(n, bool))
     starts, origin = [], []          # origin: each start's kind, for the trace
     for w in warms:
-        ins, spl = _insert_starts(probe, w), _split_starts(w)
+        ins, spl = _insert_starts(probe, w), ([] if lean else _split_starts(w))
         starts += ins + spl
         origin += ["insert"] * len(ins) + ["split"] * len(spl)
     cold_starts = _allocation_starts(envelope, n) + [_cluster_start(envelope, n), _greedy_start(probe, n)]
@@ -246,16 +248,20 @@ def _design_pool(envelope, n_sections, spec, warm, analytic, compiled, lean=Fals
             out.append((key(res, prob), res))
         return out
 
-    def screen(thetas, keep_last):
+    def screen(thetas, keep_last, lean_cut=False):
         """Short runs of ``thetas``: every one ``short`` rounds (reference), or successive halving
-        (compiled: all a few rounds, the better part continued, the best ``keep_last`` to ``short``)."""
+        (compiled: all a few rounds, the better part continued, the best ``keep_last`` to ``short``;
+        ``lean_cut``: no cut before the last stage)."""
         nonlocal iters, tried
         if not compiled or len(thetas) <= 2 * keep_last:   # a few starts (a cold design): every one in full
             return run_all(thetas, short)
         runs = helper_map(_new_run, [(envelope, spec, s, analytic) for s in thetas])
         tried += len(runs)
         alive = list(range(len(runs)))
-        for rounds, keep in _halving(short, len(runs), keep_last):
+        stages = _halving(short, len(runs), keep_last)
+        if lean_cut:
+            stages = [(sum(r for r, _ in stages[:-1]), len(runs)), stages[-1]]
+        for rounds, keep in stages:
             for i, r in zip(alive, helper_map(_advance, [(runs[i], rounds) for i in alive]), strict=True):
                 runs[i] = r
             alive = sorted(alive, key=lambda i: runs[i].key())[:keep]
@@ -268,7 +274,7 @@ def _design_pool(envelope, n_sections, spec, warm, analytic, compiled, lean=Fals
         return out
 
     clock = [time.process_time()]
-    screened = screen(starts, _SCREEN_KEEP)
+    screened = screen(starts, _SCREEN_KEEP, lean)
     clock.append(time.process_time())
     order = sorted(range(len(starts)), key=lambda i: screened[i][0])
     # to convergence: the best two, and the best cold start (the envelope's own structure) for diversity
