@@ -98,3 +98,22 @@ def test_a_second_process_for_the_runs_changes_no_bit():
     assert len(helped) == len(alone)
     for a, b in zip(alone, helped, strict=True):
         assert np.array_equal(a.theta, b.theta) and (a.iterations, a.starts) == (b.iterations, b.starts)
+
+
+def test_the_helper_gives_items_in_order_and_hands_back_its_errors():
+    import math
+    import multiprocessing
+
+    from workbench.notch import _helper
+    idle = multiprocessing.get_context("fork").Event()
+    assert _helper.helper_map(math.sqrt, [(4.0,), (9.0,)]) == [2.0, 3.0]     # no event: in this process
+    idle.set()
+    _helper.set_idle_event(idle)
+    try:
+        assert _helper.helper_map(math.sqrt, [(x * x,) for x in range(7)]) == [float(x) for x in range(7)]
+        with pytest.raises(RuntimeError, match="helper process"):
+            _helper.helper_map(math.sqrt, [(4.0,), (-1.0,)])                  # the second item fails in the helper
+        assert not _helper._helper                                            # and the helper was stopped
+    finally:
+        _helper.stop_helper()
+        _helper.set_idle_event(None)

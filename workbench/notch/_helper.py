@@ -27,7 +27,10 @@ def _serve(conn) -> None:
     """The helper's loop: ``(fn, items)`` in, ``[fn(*item) for item in items]`` out; None stops it."""
     while (job := conn.recv()) is not None:
         fn, items = job
-        conn.send([fn(*item) for item in items])
+        try:
+            conn.send((True, [fn(*item) for item in items]))
+        except Exception as exc:          # handed back to the worker, which raises it
+            conn.send((False, RuntimeError(f"notch helper process: {exc!r}")))
     conn.close()
 
 
@@ -54,7 +57,11 @@ def helper_map(fn: Callable, items: Sequence[tuple]) -> list:
     conn.send((fn, items[1::2]))
     out = [None] * len(items)
     out[::2] = [fn(*item) for item in items[::2]]
-    out[1::2] = conn.recv()
+    ok, theirs = conn.recv()
+    if not ok:
+        stop_helper()
+        raise theirs
+    out[1::2] = theirs
     return out
 
 
