@@ -72,6 +72,7 @@ import numpy as np
 
 from workbench.core.errors import ValidationError
 from workbench.io.limits import MAX_SECTIONS
+from workbench.notch._helper import helper_map, set_idle_event, stop_helper
 from workbench.notch.envelope import PathEnvelope, path_envelopes
 from workbench.notch.optimizer import _optimise, _Run
 from workbench.notch.problem import _PathProblem
@@ -180,10 +181,12 @@ def design_pool(envelope: PathEnvelope, n_sections: int, spec: NotchSpec | None 
     ``lean``: the search of the study's extension beyond its range (:func:`workbench.notch.study.section_study`):
     no basin hopping.  On the generic fighter a jitter never gave the best design beyond N = 8 (q N = 9..15,
     p N = 9..10) while the hopping took 20 to 40 % of each design's CPU there (``benchmarks/bench_notch.py
-    --trace``); inside N = 1..8 it does win (q at N = 2, 3, 4 and 7) and is kept.  The split starts stay
-    in the lean search too: they never won there either, but without them the screening keeps fewer starts
-    after its first cut, and q lost the cold start that wins at N = 12 (3.098 against 3.023 deg, and then
-    N = 16 instead of 14).
+    --trace``); inside N = 1..8 it does win (q at N = 2, 3, 4 and 7) and is kept.  No split starts either
+    (they never won there, and are the costly infeasible starts), and no cut after the screening's first
+    stage: every insertion and cold start runs the first two stages (``short // 5 + short // 3`` rounds),
+    the best four the rest.  (Dropping the splits with the first cut kept, as for the full search, cut
+    the cold start that wins q's N = 12 and the rule chose N = 16 instead of 14; without the cut, N = 14
+    with 2.893 deg against 2.882, docs/notch.md.)
 
     ``trace`` (a list; benchmark use): one dict is appended saying where the CPU time of this design
     went (``screen_cpu_s``, ``finals_cpu_s``, ``hops_cpu_s``), the starts, and which stage gave the
@@ -208,7 +211,7 @@ def _design_pool(envelope, n_sections, spec, warm, analytic, compiled, lean=Fals
     probe = _PathProblem(envelope, spec, np.ones(n, bool) if spec.sample_rate_hz else np.zeros(n, bool))
     starts, origin = [], []          # origin: each start's kind, for the trace
     for w in warms:
-        ins, spl = _insert_starts(probe, w), _split_starts(w)
+        ins, spl = _insert_starts(probe, w), ([] if lean else _split_starts(w))
         starts += ins + spl
         origin += ["insert"] * len(ins) + ["split"] * len(spl)
     cold_starts = _allocation_starts(envelope, n) + [_cluster_start(envelope, n), _greedy_start(probe, n)]
@@ -229,18 +232,38 @@ def _design_pool(envelope, n_sections, spec, warm, analytic, compiled, lean=Fals
         res = _finish(prob, theta, iters, tried)
         return key(res, prob), res
 
-    def screen(thetas, keep_last):
+    def run_all(thetas, rounds=None):
+        """``[run(t, rounds) for t in thetas]``; compiled, the runs in :func:`helper_map` (a second
+        process while a core is idle), the results taken in order (the same designs either way)."""
+        nonlocal iters, tried
+        if not compiled:
+            return [run(t, rounds) for t in thetas]
+        out = []
+        for theta0, (theta, it) in zip(thetas, helper_map(_optimise_start, [(envelope, spec, t, analytic, rounds)
+                                                                           for t in thetas]), strict=True):
+            iters += it
+            tried += 1
+            prob = _PathProblem(envelope, spec, _domains(theta0, spec), compiled)
+            res = _finish(prob, theta, iters, tried)
+            out.append((key(res, prob), res))
+        return out
+
+    def screen(thetas, keep_last, lean_cut=False):
         """Short runs of ``thetas``: every one ``short`` rounds (reference), or successive halving
-        (compiled: all a few rounds, the better part continued, the best ``keep_last`` to ``short``)."""
+        (compiled: all a few rounds, the better part continued, the best ``keep_last`` to ``short``;
+        ``lean_cut``: no cut before the last stage)."""
         nonlocal iters, tried
         if not compiled or len(thetas) <= 2 * keep_last:   # a few starts (a cold design): every one in full
-            return [run(s, short) for s in thetas]
-        runs = [_Run(_PathProblem(envelope, spec, _domains(s, spec), compiled), s, analytic) for s in thetas]
+            return run_all(thetas, short)
+        runs = helper_map(_new_run, [(envelope, spec, s, analytic) for s in thetas])
         tried += len(runs)
         alive = list(range(len(runs)))
-        for rounds, keep in _halving(short, len(runs), keep_last):
-            for i in alive:
-                runs[i].advance(rounds)
+        stages = _halving(short, len(runs), keep_last)
+        if lean_cut:
+            stages = [(sum(r for r, _ in stages[:-1]), len(runs)), stages[-1]]
+        for rounds, keep in stages:
+            for i, r in zip(alive, helper_map(_advance, [(runs[i], rounds) for i in alive]), strict=True):
+                runs[i] = r
             alive = sorted(alive, key=lambda i: runs[i].key())[:keep]
         out = []
         for r in runs:
@@ -251,13 +274,13 @@ def _design_pool(envelope, n_sections, spec, warm, analytic, compiled, lean=Fals
         return out
 
     clock = [time.process_time()]
-    screened = screen(starts, _SCREEN_KEEP)
+    screened = screen(starts, _SCREEN_KEEP, lean)
     clock.append(time.process_time())
     order = sorted(range(len(starts)), key=lambda i: screened[i][0])
     # to convergence: the best two, and the best cold start (the envelope's own structure) for diversity
     cold = min(range(len(starts) - len(cold_starts), len(starts)), key=lambda i: screened[i][0])
     finals = order[:2] + ([cold] if cold not in order[:2] else [])
-    done = [run(_theta(screened[i][1])) for i in finals]
+    done = run_all([_theta(screened[i][1]) for i in finals])
     best_key, best = min(done, key=lambda kr: kr[0])
     clock.append(time.process_time())
     for _ in range(0 if lean else max(spec.n_starts - 1, 0)):  # basin hopping (not when lean)
@@ -287,6 +310,20 @@ def _design_pool(envelope, n_sections, spec, warm, analytic, compiled, lean=Fals
                       "winner": "N - 1 design plus an inactive section" if fallback else
                       kinds[min(range(len(done)), key=lambda i: done[i][0])]})
     return out
+
+
+def _optimise_start(envelope, spec, theta0, analytic, rounds):
+    """One compiled run of :func:`workbench.notch.optimizer._optimise` from ``theta0`` (for :func:`helper_map`)."""
+    return _optimise(_PathProblem(envelope, spec, _domains(theta0, spec), True), theta0, analytic, rounds)
+
+
+def _new_run(envelope, spec, theta0, analytic) -> _Run:
+    """A compiled screening run from ``theta0`` (its restoration done; for :func:`helper_map`)."""
+    return _Run(_PathProblem(envelope, spec, _domains(theta0, spec), True), theta0, analytic)
+
+
+def _advance(run: _Run, rounds: int) -> _Run:
+    return run.advance(rounds)
 
 
 def _with_inactive_section(envelope: PathEnvelope, warm: PathDesign, spec: NotchSpec, iters: int,
@@ -346,8 +383,17 @@ def _parallel_workers(workers: int | None, tasks: int) -> int:
 _worker_reports: list = []
 
 
-def _start_worker(queue) -> None:
+def _start_worker(queue, idle) -> None:
     _worker_reports[:] = [queue]
+    set_idle_event(idle)
+
+
+def _run_task(fn, *args):
+    """A worker's task: ``fn(*args)``, then its helper process (if any) stopped and reaped."""
+    try:
+        return fn(*args)
+    finally:
+        stop_helper()
 
 
 def _report_to_parent(*item) -> None:
@@ -361,6 +407,8 @@ def _parallel_map(fn, tasks: Sequence[tuple], workers: int | None, report=None) 
 
     Each task is computed on its own, deterministically, so the results do not
     depend on the number of workers.  The kernels are compiled before the fork.
+    Once at most half the workers have a task left, the event of :mod:`workbench.notch._helper` is set:
+    each remaining task may then take a second core for its independent runs (the same results).
     ``report(*item)`` is called in this process (from a thread) for every
     :func:`_report_to_parent` call in the workers, as it happens.
     """
@@ -370,6 +418,8 @@ def _parallel_map(fn, tasks: Sequence[tuple], workers: int | None, report=None) 
     warm_up()
     ctx = multiprocessing.get_context("fork")
     queue = ctx.SimpleQueue() if report is not None else None
+    idle = ctx.Event()
+    n_workers = _parallel_workers(workers, len(tasks))
     reader = None
     if queue is not None:
         def drain():
@@ -379,12 +429,13 @@ def _parallel_map(fn, tasks: Sequence[tuple], workers: int | None, report=None) 
         reader.start()
     out: dict[int, object] = {}
     try:
-        with concurrent.futures.ProcessPoolExecutor(max_workers=_parallel_workers(workers, len(tasks)),
-                                                    mp_context=ctx, initializer=_start_worker,
-                                                    initargs=(queue,)) as pool:
-            futures = {pool.submit(fn, *t): i for i, t in enumerate(tasks)}
+        with concurrent.futures.ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx,
+                                                    initializer=_start_worker, initargs=(queue, idle)) as pool:
+            futures = {pool.submit(_run_task, fn, *t): i for i, t in enumerate(tasks)}
             for fut in concurrent.futures.as_completed(futures):
                 out[futures[fut]] = fut.result()
+                if 2 * (len(tasks) - len(out)) <= n_workers:
+                    idle.set()            # a core is free for each task still running
     finally:
         if queue is not None and reader is not None:
             queue.put(None)
