@@ -97,6 +97,14 @@ class LaunchVehicleSettings:
     disk: DiskSettings = DiskSettings()
     flight: FlightSettings | None = None      # [flight]: one filter for the whole flight (issue 19)
 
+    @property
+    def dispersed_check_on(self) -> bool:
+        """The whole-flight filter is checked on the dispersed cases after every design round: it is
+        flown, there are dispersed flight times and the reach scan is on."""
+        f = self.flight
+        return (f is not None and f.reach_gain_db > 0 and f.reach_phase_deg > 0 and self.margins_filter == "flight"
+                and bool(self.dispersion_cases) and bool(self.dispersion_flight_times))
+
 
 @dataclass(frozen=True)
 class AircraftSettings:
@@ -409,11 +417,6 @@ def _launch_vehicle(doc: _Table, path: Path) -> LaunchVehicleSettings:
         spec["delay_choices_s"] = st.numbers("delay_choices_s", lo=0.0)
     st.finish()
 
-    if flight is not None and flight.switch_times_s and not (
-            margins_filter == "flight" and d_times and flight.reach_gain_db > 0 and flight.reach_phase_deg > 0):
-        raise InputFileError(path, "flight.switch_times_s", "a filter schedule is judged on the dispersed cases: it "
-                             "needs design.margins_filter = \"flight\", [dispersion] flight_times and the reach scan "
-                             "(reach_gain_db and reach_phase_deg > 0)")
     criteria = None
     if doc.has("criteria"):
         raw = doc.raw("criteria")
@@ -421,9 +424,14 @@ def _launch_vehicle(doc: _Table, path: Path) -> LaunchVehicleSettings:
             raise InputFileError(path, "criteria", "must be a table")
         Criteria.from_mapping(raw, path, "criteria")          # checks names and values now
         criteria = dict(raw)
-    return LaunchVehicleSettings(vehicle_path, flight_times, table1, eq9_times, mode, phi_b, tol, replace, drop,
-                                 order, starts, workers, margins_filter, d_times, cases, spec, criteria,
-                                 _disk(doc), flight)
+    settings = LaunchVehicleSettings(vehicle_path, flight_times, table1, eq9_times, mode, phi_b, tol, replace, drop,
+                                     order, starts, workers, margins_filter, d_times, cases, spec, criteria,
+                                     _disk(doc), flight)
+    if flight is not None and flight.switch_times_s and not settings.dispersed_check_on:
+        raise InputFileError(path, "flight.switch_times_s", "a filter schedule is judged on the dispersed cases: it "
+                             "needs design.margins_filter = \"flight\", [dispersion] flight_times and the reach scan "
+                             "(reach_gain_db and reach_phase_deg > 0)")
+    return settings
 
 
 def _disk(doc: _Table) -> DiskSettings:

@@ -44,9 +44,7 @@ def run_flight(study, s, vehicle, table1, progress):
 
     f = s.flight
     times = analysis_times(vehicle, f.times)
-    check = (dispersed_check(study, s, vehicle, table1)
-             if f.reach_gain_db > 0 and f.reach_phase_deg > 0 and s.margins_filter == "flight"
-             and s.dispersion_cases and s.dispersion_flight_times else None)
+    check = dispersed_check(study, s, vehicle, table1) if s.dispersed_check_on else None
     options = dict(base=table1, drop_base_phase=f.drop_phase_rows, orders=f.orders, starts=f.starts, seed=study.seed,
                    max_rounds=f.max_rounds, need_db=f.need_db, need_deg=f.need_deg, rate_gain_db=f.rate_gain_db)
     with progress.bar(f"launch vehicle: whole-flight filter ({len(times)} flight times"
