@@ -148,6 +148,7 @@ def test_a_better_segment_design_is_adopted_and_the_good_segment_is_not_redesign
     assert set(seg.short_whole) == {("liftoff", "bending_1"), ("liftoff", "bending_2")}
     assert "worse with it: bending_2 at liftoff" in seg.reason and seg.reason.endswith("better on the segment's "
                                                                                       "dispersed vehicles")
+    assert seg.decision == "adopted: better on the segment's dispersed vehicles"
     assert sch.filter_at(8.0).name == "own" and sch.filter_at(72.0).name == "whole"
 
 
@@ -171,6 +172,7 @@ def test_where_the_whole_flight_filter_fails_at_a_switch_a_passing_design_is_ado
     sch, made = stubbed(check=False)
     assert made == []
     assert all(s.reason.startswith("no dispersed check") for s in sch.segments)
+    assert all(s.decision == s.reason for s in sch.segments)
 
 
 def test_better_puts_unstable_cases_first():

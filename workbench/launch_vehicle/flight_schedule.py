@@ -76,7 +76,8 @@ class Segment:
     short_whole: dict = field(default_factory=dict)   # (time, criterion) -> points short, whole-flight filter
     short_own: dict | None = None                # the same with the segment's own design (None: not designed)
     design: FlightDesign | None = None           # the segment's own design (adopted or not)
-    reason: str = ""
+    reason: str = ""                             # the decision and what it rests on
+    decision: str = ""                           # the decision alone (adopted or not, and by which rule)
 
     @property
     def span(self) -> str:
@@ -94,7 +95,8 @@ class Segment:
         return {"start_s": fin(self.start_s), "stop_s": fin(self.stop_s), "source": self.source,
                 "filter": self.filter.name, "order": self.filter.order, "passed": self.verification.passed,
                 "times": [t.to_dict() for t in self.verification.times], "short_whole": short(self.short_whole),
-                "short_own": short(self.short_own), "reason": self.reason}
+                "short_own": short(self.short_own), "reason": self.reason,
+                "decision": self.decision}
 
 
 @dataclass(frozen=True)
@@ -219,7 +221,8 @@ def design_schedule(vehicle: Vehicle, times, whole: FlightDesign, switch_times_s
         if nominal and not short_whole:
             reason = ("no dispersed check" if check is None else "no dispersed flight time in this segment"
                       if not labels else "it meets the acceptance rule here")
-            segments.append(replace(keep, reason=f"{reason}: the whole-flight filter is kept"))
+            reason = f"{reason}: the whole-flight filter is kept"
+            segments.append(replace(keep, reason=reason, decision=reason))
             say(f"segment {k}: kept")
             continue
         sub = check.only(labels) if check is not None and labels else None
@@ -239,9 +242,9 @@ def design_schedule(vehicle: Vehicle, times, whole: FlightDesign, switch_times_s
         say(f"segment {k}: {why}")
         if win:
             segments.append(Segment(lo, hi, own.filter, "segment design", own.verification, short_whole, short_own,
-                                    own, reason))
+                                    own, reason, why))
         else:
-            segments.append(replace(keep, short_own=short_own, design=own, reason=reason))
+            segments.append(replace(keep, short_own=short_own, design=own, reason=reason, decision=why))
     return FilterSchedule(sw, tuple(segments), fraction)
 
 

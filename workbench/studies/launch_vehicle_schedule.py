@@ -98,7 +98,7 @@ def schedule_section(schedule: FilterSchedule, whole: FlightDesign) -> Section:
                                         "whole-flight filter is flown throughout."))
     seg_rows = [(k, seg.span, seg.source, seg.filter.order,
                  f"{sum(v.passed for v in seg.verification.times)}/{len(seg.verification.times)}",
-                 _short(seg.short_whole), _short(seg.short_own), seg.reason.rsplit("; ", 1)[-1])
+                 _short(seg.short_whole), _short(seg.short_own), seg.decision)
                 for k, seg in enumerate(schedule.segments)]
     per_time = []
     for k, seg in enumerate(schedule.segments):
