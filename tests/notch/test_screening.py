@@ -114,6 +114,9 @@ def test_the_helper_gives_items_in_order_and_hands_back_its_errors():
         with pytest.raises(RuntimeError, match="helper process"):
             _helper.helper_map(math.sqrt, [(4.0,), (-1.0,)])                  # the second item fails in the helper
         assert not _helper._helper                                            # and the helper was stopped
+        with pytest.raises(ValueError):
+            _helper.helper_map(math.sqrt, [(-1.0,), (16.0,)])                 # the first fails here, the helper's
+        assert _helper.helper_map(math.sqrt, [(25.0,), (36.0,)]) == [5.0, 6.0]  # reply is not read by the next job
     finally:
         _helper.stop_helper()
         _helper.set_idle_event(None)

@@ -56,7 +56,11 @@ def helper_map(fn: Callable, items: Sequence[tuple]) -> list:
     conn = _connection()
     conn.send((fn, items[1::2]))
     out = [None] * len(items)
-    out[::2] = [fn(*item) for item in items[::2]]
+    try:
+        out[::2] = [fn(*item) for item in items[::2]]
+    except BaseException:
+        stop_helper()           # its reply to this job is never read: a later job must not take it
+        raise
     ok, theirs = conn.recv()
     if not ok:
         stop_helper()
