@@ -358,11 +358,13 @@ def test_inline_svg_prefixes_ids_and_references():
 def test_figure_svg_numbers_its_ids_in_order_so_the_bytes_do_not_depend_on_addresses():
     """matplotlib hashes a clip path's memory address into its id: the ids are renumbered, every
     reference follows, and the same figure drawn after other objects were made gives the same bytes."""
-    fig = MplFigure(figsize=(3, 2))
-    ax = fig.subplots(1, 2)
-    for a in ax:
-        a.semilogx([0.1, 1, 10], [0, -3, -20], marker="o")
-        a.set_title("x")
+    def draw():
+        fig = MplFigure(figsize=(3, 2))
+        for a in fig.subplots(1, 2):
+            a.semilogx([0.1, 1, 10], [0, -3, -20], marker="o")
+            a.set_title("x")
+        return fig
+    fig = draw()
     first = figure_svg(fig, salt="s")
     ids = re.findall(r'\bid="([^"]+)"', first)
     assert ids == [f"id{k}" for k in range(len(ids))] and len(ids) > 3
@@ -370,6 +372,7 @@ def test_figure_svg_numbers_its_ids_in_order_so_the_bytes_do_not_depend_on_addre
     assert refs and refs <= set(ids) and any(r for r in re.findall(r"clip-path=\"url\(#([^)]+)\)", first))
     others = [MplFigure().subplots() for _ in range(20)]   # other objects alive, other addresses
     assert figure_svg(fig, salt="s") == first
+    assert figure_svg(draw(), salt="s") == first       # a new figure object: its clip paths at other addresses
     del others
 
 
